@@ -1,0 +1,1 @@
+"""Codeless USD schema files of usd_skin_transfer (``SkinTransferAPI``), shipped as package data."""

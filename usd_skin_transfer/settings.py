@@ -1,0 +1,105 @@
+"""Every tunable of the transfer, in one frozen dataclass, plus numeric tolerances.
+
+The CLI flags, the ``SkinTransferAPI`` schema properties and the Python API all
+map onto :class:`TransferSettings`; nothing else holds a tunable.
+"""
+
+import dataclasses
+import math
+
+from .errors import SettingsError
+
+# How islands (connected garment pieces) with no matched vertex are anchored.
+ISLAND_POLICIES = ("auto", "relax", "nearest-part", "closest-point", "none")
+# How influences are cut down to ``max_influences`` per vertex.
+PRUNE_MODES = ("smooth", "hard")
+SOLVERS = ("auto", "cholmod", "scipy")
+
+
+@dataclasses.dataclass(frozen=True)
+class Tolerances:
+    """Numeric floors and tolerances, kept in one place (cf. trimesh's ``tol``).
+
+    All lengths are relative to the garment's bounding-box diagonal unless noted.
+    """
+
+    #: Points closer than this (× bbox diagonal) are treated as duplicates.
+    merge: float = 1e-9
+    #: Triangles with area below this (× diagonal²) count as degenerate.
+    degenerate_area: float = 1e-14
+    #: Floor on Voronoi mass (× mean vertex area) so M⁻¹ stays finite.
+    mass_floor: float = 1e-8
+    #: Cotangents are clamped to ±this so slivers cannot blow up L.
+    max_cotangent: float = 1e5
+    #: Weights below this are dropped before renormalising.
+    weight_floor: float = 1e-6
+    #: |row sum − 1| allowed in a written binding.
+    weight_sum: float = 1e-4
+
+
+TOLERANCES = Tolerances()
+
+
+@dataclasses.dataclass(frozen=True)
+class TransferSettings:
+    """All tunables of one garment's transfer.
+
+    Attributes
+    ----------
+    max_distance_ratio : float
+        Matching distance D as a fraction of the garment's bounding-box diagonal.
+    max_angle : float
+        Largest angle in degrees between garment and body normals for a match.
+    allow_flipped_normals : bool
+        Also accept normals pointing the opposite way (|cos| test).
+    smooth_steps : int
+        Gauss-Seidel smoothing sweeps over the inpainted region; 0 disables.
+    smooth_strength : float
+        Blend factor of one sweep: w ← (1 − s)·w + s·mean(neighbours).
+    max_influences : int
+        Influences kept per vertex; 0 means the body's own maximum.
+    prune : str
+        ``"smooth"`` (threshold that fades weights out) or ``"hard"`` (top-K cut).
+    dirichlet_weight : float
+        Weight of the Dirichlet (−L) term against the bi-Laplacian term after the
+        mass matrix is normalised by the garment's total area (unit-free).
+    island_policy : str
+        Fallback for garment pieces with no matched vertex; see ``ISLAND_POLICIES``.
+    solver : str
+        Sparse Cholesky backend: ``"auto"``, ``"cholmod"`` or ``"scipy"``.
+    """
+
+    max_distance_ratio: float = 0.05
+    max_angle: float = 30.0
+    allow_flipped_normals: bool = False
+    smooth_steps: int = 10
+    smooth_strength: float = 0.2
+    max_influences: int = 0
+    prune: str = "smooth"
+    dirichlet_weight: float = 1e-3
+    island_policy: str = "auto"
+    solver: str = "auto"
+
+    def __post_init__(self):
+        checks = (
+            (self.max_distance_ratio > 0 and math.isfinite(self.max_distance_ratio),
+             "max_distance_ratio must be a positive finite number"),
+            (0 <= self.max_angle <= 180, "max_angle must be within [0, 180] degrees"),
+            (self.smooth_steps >= 0, "smooth_steps must be >= 0"),
+            (0 <= self.smooth_strength <= 1, "smooth_strength must be within [0, 1]"),
+            (self.max_influences >= 0, "max_influences must be >= 0"),
+            (self.prune in PRUNE_MODES, f"prune must be one of {PRUNE_MODES}"),
+            (self.dirichlet_weight >= 0, "dirichlet_weight must be >= 0"),
+            (self.island_policy in ISLAND_POLICIES, f"island_policy must be one of {ISLAND_POLICIES}"),
+            (self.solver in SOLVERS, f"solver must be one of {SOLVERS}"),
+        )
+        for ok, why in checks:
+            if not ok:
+                raise SettingsError(why)
+
+    def replace(self, **changes):
+        """Return a copy with ``changes`` applied (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+
+DEFAULT_SETTINGS = TransferSettings()
