@@ -1,0 +1,155 @@
+"""Per-garment and per-stage reports: plain data, JSON-ready through ``to_dict``.
+
+No pxr here: the pipeline fills these from numpy results so the CLI, the JSON
+report and tests all read the same record.
+"""
+
+import dataclasses
+
+import numpy as np
+
+#: Every status a garment can end in.
+STATUSES = ("bound", "skipped", "excluded", "failed", "dry-run")
+#: Statuses that count as success for the exit code.
+OK_STATUSES = ("bound", "skipped", "excluded", "dry-run")
+
+
+@dataclasses.dataclass
+class GarmentReport:
+    """What happened to one garment.
+
+    Attributes
+    ----------
+    path : str
+        Garment prim path.
+    status : str
+        One of ``STATUSES``.
+    layer : str or None
+        Layer the binding was (or would be) written to.
+    skeleton : str or None
+        Bound skeleton path.
+    reason : str
+        Why skipped / excluded / failed; empty when bound.
+    points : int
+        Number of garment points.
+    matched, inpainted, fallback : int
+        How each point got its weights.
+    rejected_distance, rejected_angle, masked : int
+        Why points were not matched.
+    islands : list of dict
+        One dict per connected piece (index, n_vertices, n_matched, policy).
+    influences : int
+        Influences per point authored (K).
+    timings : dict
+        Stage name -> seconds.
+    settings : dict
+        Setting name -> value used.
+    sources : dict
+        Setting name -> where it came from (default, cli, inherited:<path>, prim).
+    quality : dict or None
+        Quality metrics, when requested.
+    verification : list of str
+        Verification findings on this garment (empty = clean).
+    """
+
+    path: str
+    status: str
+    layer: object = None
+    skeleton: object = None
+    reason: str = ""
+    points: int = 0
+    matched: int = 0
+    inpainted: int = 0
+    fallback: int = 0
+    rejected_distance: int = 0
+    rejected_angle: int = 0
+    masked: int = 0
+    islands: list = dataclasses.field(default_factory=list)
+    influences: int = 0
+    timings: dict = dataclasses.field(default_factory=dict)
+    settings: dict = dataclasses.field(default_factory=dict)
+    sources: dict = dataclasses.field(default_factory=dict)
+    quality: object = None
+    verification: list = dataclasses.field(default_factory=list)
+
+    def to_dict(self):
+        """JSON-ready dict (numpy scalars converted)."""
+        return _jsonable(dataclasses.asdict(self))
+
+
+@dataclasses.dataclass
+class StageReport:
+    """What happened to one stage.
+
+    Attributes
+    ----------
+    stage : str
+        Input stage path.
+    output : str or None
+        Overlay path, or None for in-place.
+    mode : str
+        ``in-place`` or ``overlay``.
+    dry_run : bool
+    garments : list of GarmentReport
+    written : list of str
+        Files actually replaced on disk.
+    version : str
+        Tool version.
+    """
+
+    stage: str
+    output: object = None
+    mode: str = "in-place"
+    dry_run: bool = False
+    garments: list = dataclasses.field(default_factory=list)
+    written: list = dataclasses.field(default_factory=list)
+    version: str = ""
+
+    @property
+    def ok(self):
+        """True when every garment is bound or was left alone on purpose."""
+        return all(g.status in OK_STATUSES for g in self.garments)
+
+    def counts(self):
+        """Status -> number of garments."""
+        return {s: sum(g.status == s for g in self.garments) for s in STATUSES}
+
+    def to_dict(self):
+        """JSON-ready dict."""
+        data = dataclasses.asdict(self)
+        data["garments"] = [g.to_dict() for g in self.garments]
+        data["counts"] = self.counts()
+        data["ok"] = self.ok
+        return _jsonable(data)
+
+
+def summary_line(garment):
+    """One human line about ``garment`` for stderr.
+
+    Parameters
+    ----------
+    garment : GarmentReport
+
+    Returns
+    -------
+    str
+    """
+    head = f"{garment.status:8s} <{garment.path}>"
+    if garment.status in ("bound", "dry-run"):
+        return (f"{head}: {garment.points} points, {garment.matched} matched, "
+                f"{garment.inpainted} inpainted, {garment.fallback} fallback, "
+                f"K={garment.influences}, {sum(garment.timings.values()):.2f}s")
+    return f"{head}: {garment.reason}" if garment.reason else head
+
+
+def _jsonable(value):
+    # json.dumps rejects numpy scalars/arrays and tuples are fine but lists are canonical.
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
