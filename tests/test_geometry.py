@@ -1,0 +1,89 @@
+"""Tests of usd_skin_transfer.geometry (pure numpy)."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from usd_skin_transfer import geometry
+from usd_skin_transfer.errors import MeshError
+
+
+def test_triangulate_quad_and_pentagon_fan():
+    tris = geometry.triangulate([4, 5], [0, 1, 2, 3, 4, 5, 6, 7, 8])
+    assert tris.dtype == np.int64
+    np.testing.assert_array_equal(tris, [[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7], [4, 7, 8]])
+
+
+def test_triangulate_skips_small_faces_and_holes():
+    counts = [3, 2, 4, 3]
+    indices = [0, 1, 2, 3, 4, 0, 2, 3, 4, 1, 2, 3]
+    tris = geometry.triangulate(counts, indices, hole_indices=[3])
+    np.testing.assert_array_equal(tris, [[0, 1, 2], [0, 2, 3], [0, 3, 4]])
+
+
+def test_triangulate_empty():
+    assert geometry.triangulate([], []).shape == (0, 3)
+    assert geometry.triangulate([4], [0, 1, 2, 3], hole_indices=[0]).shape == (0, 3)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.integers(0, 7), min_size=1, max_size=20))
+def test_triangulate_count_matches(counts):
+    indices = np.arange(sum(counts))
+    tris = geometry.triangulate(counts, indices)
+    assert len(tris) == sum(c - 2 for c in counts if c >= 3)
+    # every triangle stays inside one face
+    face_of = np.repeat(np.arange(len(counts)), counts)
+    if len(tris):
+        assert (face_of[tris[:, 0]] == face_of[tris[:, 2]]).all()
+
+
+def test_validate_topology_ok():
+    geometry.validate_topology(4, [4], [0, 1, 2, 3], "/M", hole_indices=[0])
+
+
+@pytest.mark.parametrize("counts, indices, holes, words", [
+    ([4], [0, 1, 2], (), "add up to 4 but faceVertexIndices has 3"),
+    ([3, -1, 1], [0, 1, 2], (), "negative faceVertexCounts"),
+    ([3], [0, 1, 9], (), "outside [0, 4)"),
+    ([3], [0, -1, 2], (), "outside [0, 4)"),
+    ([3], [0, 1, 2], (1,), "holeIndices"),
+])
+def test_validate_topology_errors(counts, indices, holes, words):
+    with pytest.raises(MeshError) as info:
+        geometry.validate_topology(4, counts, indices, "/Char/Shirt", hole_indices=holes)
+    assert str(info.value).startswith("</Char/Shirt>: ")
+    assert words in str(info.value)
+
+
+def test_validate_points():
+    geometry.validate_points(np.zeros((3, 3)), "/M")
+    bad = np.zeros((5, 3))
+    bad[1, 0] = np.nan
+    bad[3, 2] = np.inf
+    with pytest.raises(MeshError, match=r"</M>: 2 of 5 points are NaN or infinite"):
+        geometry.validate_points(bad, "/M")
+    with pytest.raises(MeshError, match="shape"):
+        geometry.validate_points(np.zeros((3, 2)), "/M")
+
+
+def test_transform_points_row_vector():
+    m = np.eye(4)
+    m[:3, :3] = [[0, 1, 0], [-1, 0, 0], [0, 0, 1]]   # 90 degrees about z (row-vector)
+    m[3, :3] = [10, 0, 0]
+    out = geometry.transform_points([[1, 0, 0], [0, 2, 0]], m)
+    np.testing.assert_allclose(out, [[10, 1, 0], [8, 0, 0]])
+
+
+def test_flip_winding_and_normals():
+    pts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], float)
+    tris = np.array([[0, 1, 2]])
+    np.testing.assert_allclose(geometry.face_normals(pts, tris), [[0, 0, 1]])
+    np.testing.assert_allclose(geometry.vertex_normals(pts, geometry.flip_winding(tris)),
+                               [[0, 0, -1]] * 3)
+
+
+def test_vertex_normals_unused_point_is_zero():
+    pts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [5, 5, 5]], float)
+    n = geometry.vertex_normals(pts, [[0, 1, 2]])
+    np.testing.assert_allclose(n[3], 0)
