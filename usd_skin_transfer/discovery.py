@@ -1,0 +1,316 @@
+"""Find bodies and garments on a stage, the way UsdSkel consumers see them.
+
+Bindings are discovered with ``UsdSkel.Cache`` (what imaging, BakeSkinning and
+DCC importers use), so whatever we call a body is a body everywhere. Rules:
+
+* **body**: a Mesh under a SkelRoot that the Cache binds with vertex-interpolated
+  joint influences; several bodies on one Skeleton form one source.
+* **rigid**: a Mesh bound with constant interpolation; listed, never a source,
+  never modified.
+* **garment**: any other Mesh under the SkelRoot (no joint influences), or a mesh
+  our tool bound before (customData ``usdSkinTransfer`` or ``SkinTransferAPI``
+  applied) — those are ``already_bound`` when the Cache finds their binding.
+* Meshes outside every SkelRoot are ignored; nested SkelRoots own their meshes.
+
+A garment's skeleton, when a SkelRoot holds bodies of several skeletons: the one
+its inherited ``skel:skeleton`` names, if that skeleton has bodies; else the one
+whose body shares the longest path prefix with the garment (nearest in
+namespace); ties go to the first skeleton path in sorted order.
+
+Descriptors carry paths only; :mod:`meshdata` reads the arrays.
+"""
+
+import dataclasses
+import logging
+
+from pxr import Sdf, Usd, UsdGeom, UsdSkel
+
+from .errors import DiscoveryError, prim_message
+
+logger = logging.getLogger(__name__)
+
+#: customData key our tool writes on every garment it binds.
+MARK_KEY = "usdSkinTransfer"
+#: Name of our applied API schema.
+API_NAME = "SkinTransferAPI"
+
+
+@dataclasses.dataclass(frozen=True)
+class GarmentDescriptor:
+    """A garment to bind: prim path, its SkelRoot and the Skeleton to bind to."""
+
+    path: str
+    skel_root: str
+    skeleton: str
+    already_bound: bool
+
+
+@dataclasses.dataclass(frozen=True)
+class CharacterPlan:
+    """One source (bodies on one Skeleton under one SkelRoot) and its garments."""
+
+    skel_root: str
+    skeleton: str
+    bodies: tuple
+    garments: tuple
+    rigid: tuple
+
+
+@dataclasses.dataclass
+class _Root:
+    """What one SkelRoot holds, by classification."""
+
+    path: str
+    bodies: dict = dataclasses.field(default_factory=dict)    # skeleton -> [mesh paths]
+    rigid: dict = dataclasses.field(default_factory=dict)     # skeleton -> [mesh paths]
+    bound: dict = dataclasses.field(default_factory=dict)     # our garment path -> skeleton
+    garments: list = dataclasses.field(default_factory=list)  # all garment paths, in order
+
+
+def _predicate():
+    return Usd.TraverseInstanceProxies()
+
+
+def is_marked_garment(prim):
+    """True if ``prim`` is a garment by our marks (customData or SkinTransferAPI).
+
+    Parameters
+    ----------
+    prim : Usd.Prim
+
+    Returns
+    -------
+    bool
+    """
+    if prim.GetCustomDataByKey(MARK_KEY) is not None:
+        return True
+    if API_NAME in prim.GetAppliedSchemas():
+        return True
+    # Without our plugin registered the token survives only in the list op.
+    listop = prim.GetMetadata("apiSchemas")
+    return listop is not None and API_NAME in listop.GetAddedOrExplicitItems()
+
+
+def nearest_skel_root(prim):
+    """The nearest SkelRoot at or above ``prim``, or None.
+
+    Parameters
+    ----------
+    prim : Usd.Prim
+
+    Returns
+    -------
+    Usd.Prim or None
+    """
+    while prim and not prim.IsPseudoRoot():
+        if prim.IsA(UsdSkel.Root):
+            return prim
+        prim = prim.GetParent()
+    return None
+
+
+def _skel_roots(stage):
+    return [p for p in Usd.PrimRange.Stage(stage, _predicate()) if p.IsA(UsdSkel.Root)]
+
+
+def _classify_bindings(stage, root):
+    """Fill ``root.bodies/rigid/bound`` from the Cache's bindings under it."""
+    cache = UsdSkel.Cache()
+    skel_root = UsdSkel.Root(stage.GetPrimAtPath(root.path))
+    cache.Populate(skel_root, _predicate())
+    for binding in cache.ComputeSkelBindings(skel_root, _predicate()):
+        skel = str(binding.GetSkeleton().GetPrim().GetPath())
+        for query in binding.GetSkinningTargets():
+            prim = query.GetPrim()
+            if not prim.IsA(UsdGeom.Mesh) or nearest_skel_root(prim).GetPath() != root.path:
+                continue
+            path = str(prim.GetPath())
+            if is_marked_garment(prim):
+                if query.HasJointInfluences():
+                    root.bound[path] = skel
+            elif query.HasJointInfluences():
+                kind = root.rigid if query.IsRigidlyDeformed() else root.bodies
+                kind.setdefault(skel, []).append(path)
+
+
+def _collect_garments(stage, root):
+    """Every Mesh owned by ``root`` that is neither a body nor rigid."""
+    taken = {p for group in (root.bodies, root.rigid) for paths in group.values() for p in paths}
+    for prim in Usd.PrimRange(stage.GetPrimAtPath(root.path), _predicate()):
+        if not prim.IsA(UsdGeom.Mesh) or nearest_skel_root(prim).GetPath() != root.path:
+            continue
+        if str(prim.GetPath()) not in taken:
+            root.garments.append(str(prim.GetPath()))
+
+
+def _scan(stage):
+    """Classify every Mesh under every SkelRoot; returns {root path: _Root}."""
+    roots = {}
+    for prim in _skel_roots(stage):
+        root = _Root(str(prim.GetPath()))
+        _classify_bindings(stage, root)
+        _collect_garments(stage, root)
+        roots[root.path] = root
+    return roots
+
+
+def _check_named(stage, paths, what):
+    """Named prims must exist, be Meshes and live under a SkelRoot."""
+    for path in paths:
+        prim = stage.GetPrimAtPath(path)
+        if not prim:
+            raise DiscoveryError(prim_message(path, f"{what} prim does not exist on the stage"))
+        if not prim.IsA(UsdGeom.Mesh):
+            raise DiscoveryError(prim_message(path, (
+                f"{what} must be a Mesh, this prim is a '{prim.GetTypeName() or 'typeless'}'")))
+        if nearest_skel_root(prim) is None:
+            raise DiscoveryError(prim_message(path, f"{what} is not under any SkelRoot"))
+
+
+def _normalise_paths(paths):
+    if paths is None:
+        return None
+    if isinstance(paths, (str, Sdf.Path)):
+        paths = [paths]
+    return [str(Sdf.Path(str(p))) for p in paths]
+
+
+def _narrow_bodies(roots, bodies):
+    """Keep only the named bodies (and the skeletons/roots that still have one)."""
+    wanted = set(bodies)
+    found = {p for r in roots.values() for ps in r.bodies.values() for p in ps}
+    for path in bodies:
+        if path not in found:
+            raise DiscoveryError(prim_message(path, (
+                "is not a skinned body: UsdSkel finds no vertex-interpolated joint "
+                "influences bound to a Skeleton on it")))
+    for root in roots.values():
+        root.bodies = {s: [p for p in ps if p in wanted] for s, ps in root.bodies.items()}
+        root.bodies = {s: ps for s, ps in root.bodies.items() if ps}
+    return {k: r for k, r in roots.items() if r.bodies}
+
+
+def _narrow_garments(stage, roots, garments):
+    """Keep only the named garments; a named body or rigid mesh is an error."""
+    by_path = {g: r for r in roots.values() for g in r.garments}
+    for path in garments:
+        if path in by_path:
+            continue
+        root = nearest_skel_root(stage.GetPrimAtPath(path))
+        why = "is a skinned body or rigidly bound mesh, not a garment"
+        if str(root.GetPath()) not in roots:
+            why = f"is under <{root.GetPath()}>, which holds none of the chosen bodies"
+        raise DiscoveryError(prim_message(path, why))
+    wanted = set(garments)
+    for root in roots.values():
+        root.garments = [g for g in root.garments if g in wanted]
+
+
+def _check_reachable(stage, garment, skel_root):
+    """A garment UsdSkel would never find after binding is an error now, not later."""
+    prim = stage.GetPrimAtPath(garment).GetParent()
+    while prim and str(prim.GetPath()) != skel_root:
+        if not prim.IsA(UsdGeom.Imageable):
+            raise DiscoveryError(prim_message(garment, (
+                f"is below the typeless prim <{prim.GetPath()}>; UsdSkel stops at "
+                "non-Imageable prims, so a binding there would be ignored. "
+                "Give it a type (Xform or Scope)")))
+        if UsdSkel.IsSkinnablePrim(prim):
+            raise DiscoveryError(prim_message(garment, (
+                f"is nested under the gprim <{prim.GetPath()}>; UsdSkel never looks "
+                "below a skinnable prim, so a binding there would be ignored")))
+        prim = prim.GetParent()
+
+
+def _no_body_message(stage, garment, root):
+    hints = []
+    for prim in Usd.PrimRange(stage.GetPrimAtPath(root.path), _predicate()):
+        if not prim.HasAPI(UsdSkel.BindingAPI):
+            continue
+        for target in UsdSkel.BindingAPI(prim).GetSkeletonRel().GetTargets():
+            skel = stage.GetPrimAtPath(target)
+            if not skel or not skel.IsA(UsdSkel.Skeleton):
+                hints.append(f"<{prim.GetPath()}> skel:skeleton targets <{target}>, "
+                             "which is not a Skeleton")
+    hint = ("; " + "; ".join(hints)) if hints else (
+        ": no Mesh with SkelBindingAPI, skel:skeleton and vertex joint influences")
+    return prim_message(garment, f"no skinned body found under <{root.path}>{hint}")
+
+
+def _common_depth(a, b):
+    pa, pb = Sdf.Path(a).GetPrefixes(), Sdf.Path(b).GetPrefixes()
+    return sum(1 for x, y in zip(pa, pb) if x == y)
+
+
+def _choose_skeleton(stage, garment, root):
+    """Skeleton for ``garment`` among the skeletons of ``root``'s bodies (see module doc)."""
+    skeletons = sorted(root.bodies)
+    if len(skeletons) == 1:
+        return skeletons[0]
+    bound = root.bound.get(garment)
+    if bound in root.bodies:
+        return bound
+    inherited = UsdSkel.BindingAPI(stage.GetPrimAtPath(garment)).GetInheritedSkeleton()
+    if inherited and str(inherited.GetPath()) in root.bodies:
+        return str(inherited.GetPath())
+    depth = {s: max(_common_depth(garment, b) for b in root.bodies[s]) for s in skeletons}
+    best = max(depth.values())
+    choice = next(s for s in skeletons if depth[s] == best)
+    logger.info("%s", prim_message(garment, f"several skeletons under <{root.path}>; chose <{choice}>"))
+    return choice
+
+
+def _plans_for_root(stage, root):
+    garments = {}
+    for garment in root.garments:
+        if not root.bodies:
+            raise DiscoveryError(_no_body_message(stage, garment, root))
+        _check_reachable(stage, garment, root.path)
+        skel = _choose_skeleton(stage, garment, root)
+        desc = GarmentDescriptor(garment, root.path, skel, garment in root.bound)
+        garments.setdefault(skel, []).append(desc)
+    return [CharacterPlan(root.path, skel, tuple(root.bodies[skel]), tuple(garments[skel]),
+                          tuple(root.rigid.get(skel, ())))
+            for skel in sorted(garments)]
+
+
+def discover(stage, *, garments=None, bodies=None):
+    """Find every garment to bind and the body it takes weights from.
+
+    Parameters
+    ----------
+    stage : Usd.Stage
+        Opened with payloads loaded (``Usd.Stage.LoadAll``, the default).
+    garments : iterable of str, optional
+        Prim paths narrowing the garments (CLI ``--garment``).
+    bodies : iterable of str, optional
+        Prim paths narrowing the source bodies (CLI ``--body``).
+
+    Returns
+    -------
+    plans : list of CharacterPlan
+        One per (SkelRoot, Skeleton) that has at least one garment, sorted by
+        SkelRoot then Skeleton path; plans without garments are omitted.
+
+    Raises
+    ------
+    DiscoveryError
+        A named prim does not exist, is not a Mesh, is outside every SkelRoot,
+        or is not a body / garment; a garment's SkelRoot holds no skinned body;
+        a garment sits below a typeless prim or a gprim (UsdSkel would never
+        find its binding).
+    """
+    garments, bodies = _normalise_paths(garments), _normalise_paths(bodies)
+    _check_named(stage, bodies or (), "body")
+    _check_named(stage, garments or (), "garment")
+    roots = _scan(stage)
+    if bodies is not None:
+        roots = _narrow_bodies(roots, bodies)
+    if garments is not None:
+        _narrow_garments(stage, roots, garments)
+    plans = []
+    for path in sorted(roots):
+        plans.extend(_plans_for_root(stage, roots[path]))
+    logger.debug("discovered %d plan(s), %d garment(s)", len(plans),
+                 sum(len(p.garments) for p in plans))
+    return plans
