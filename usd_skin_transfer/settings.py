@@ -10,7 +10,7 @@ import math
 from .errors import SettingsError
 
 # How islands (connected garment pieces) with no matched vertex are anchored.
-ISLAND_POLICIES = ("auto", "relax", "nearest-part", "closest-point", "none")
+ISLAND_POLICIES = ("auto", "relax", "nearest-part", "closest-point")
 # How influences are cut down to ``max_influences`` per vertex.
 PRUNE_MODES = ("smooth", "hard")
 SOLVERS = ("auto", "cholmod", "scipy")

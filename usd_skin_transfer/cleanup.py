@@ -1,0 +1,106 @@
+"""Garment clean-up before the solve: welding, orientation, connected pieces.
+
+Pipelines send unwelded panels (Marvelous Designer's "Unweld" export), stray
+points, zero-area faces and half-flipped windings. None of it may change the
+points we write back, so everything here works on a *solve mesh* and keeps the
+map back to the original points.
+"""
+
+import igl
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.csgraph as csgraph
+from scipy.spatial import cKDTree
+
+
+def weld_map(V, tolerance):
+    """Map coincident points (closer than ``tolerance``) to one representative.
+
+    Parameters
+    ----------
+    V : (n,3) float array
+    tolerance : float
+
+    Returns
+    -------
+    rep : (n,) int64 array
+        Index into the welded point list for every original point.
+    welded : (w,) int64 array
+        Original index of each welded point (its representative).
+    """
+    n = len(V)
+    pairs = cKDTree(V).query_pairs(max(tolerance, 0.0), output_type="ndarray") if n else np.zeros((0, 2))
+    if len(pairs) == 0:
+        return np.arange(n, dtype=np.int64), np.arange(n, dtype=np.int64)
+    graph = sp.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    _, labels = csgraph.connected_components(graph, directed=False)
+    _, welded, rep = np.unique(labels, return_index=True, return_inverse=True)
+    return rep.astype(np.int64), welded.astype(np.int64)
+
+
+def solve_faces(F, rep):
+    """Faces of the welded mesh, dropping faces that collapsed onto an edge or point.
+
+    Parameters
+    ----------
+    F : (m,3) int array, original point indices
+    rep : (n,) int array, from :func:`weld_map`
+
+    Returns
+    -------
+    F_welded : (k,3) int64 array
+    """
+    Fw = rep[np.asarray(F, dtype=np.int64)]
+    keep = (Fw[:, 0] != Fw[:, 1]) & (Fw[:, 1] != Fw[:, 2]) & (Fw[:, 0] != Fw[:, 2])
+    return Fw[keep]
+
+
+def oriented_faces(F):
+    """Faces re-wound consistently within each orientable connected patch.
+
+    Parameters
+    ----------
+    F : (m,3) int64 array
+
+    Returns
+    -------
+    F_oriented : (m,3) int64 array
+    face_component : (m,) int64 array
+    """
+    if len(F) == 0:
+        return F, np.zeros(0, dtype=np.int64)
+    return igl.bfs_orient(np.ascontiguousarray(F, dtype=np.int64))
+
+
+def vertex_components(F, n):
+    """Connected pieces of a triangle mesh.
+
+    Parameters
+    ----------
+    F : (m,3) int array
+    n : int
+
+    Returns
+    -------
+    labels : (n,) int64 array
+        Piece id of every vertex; vertices in no face get -1.
+    count : int
+        Number of pieces (ids 0..count-1).
+    """
+    referenced = np.zeros(n, dtype=bool)
+    referenced[F.ravel()] = True
+    i = np.concatenate([F[:, 0], F[:, 1]])
+    j = np.concatenate([F[:, 1], F[:, 2]])
+    graph = sp.coo_matrix((np.ones(i.size), (i, j)), shape=(n, n))
+    _, labels = csgraph.connected_components(graph, directed=False)
+    labels = labels.astype(np.int64)
+    labels[~referenced] = -1
+    used, labels[referenced] = np.unique(labels[referenced], return_inverse=True)
+    return labels, int(used.size)
+
+
+def bounding_diagonal(V):
+    """Length of the bounding-box diagonal of ``V`` ((n,3) array); 0 for fewer than 2 points."""
+    if len(V) == 0:
+        return 0.0
+    return float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))

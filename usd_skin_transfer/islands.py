@@ -1,0 +1,118 @@
+"""Anchors for garment pieces that have no matched vertex.
+
+The paper's solve is singular on such a piece (constants are in the null space
+of Q), and the authors' code fails there. Each fallback picks a few *anchor*
+vertices of the piece and the weights they are fixed to; the piece is then
+inpainted from them like any other region, so it stays smooth.
+
+* ``relax-angle``: vertices within D of the body, whatever their normals
+  (a flared collar, a brim standing off the neck).
+* ``nearest-part``: the piece's rim closest to an already weighted part of the
+  same garment takes that part's weights (a button, a belt loop, an unwelded
+  panel, a trouser leg over a body without legs).
+* ``nearest-body``: the piece's rim closest to the body takes the body's weights
+  there, however far (hair standing off the scalp).
+* ``closest-point``: every vertex of the piece copies the body (last resort).
+"""
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+POLICY_MATCHED = "matched"
+POLICY_RELAX_ANGLE = "relax-angle"
+POLICY_NEAREST_PART = "nearest-part"
+POLICY_NEAREST_BODY = "nearest-body"
+POLICY_CLOSEST_POINT = "closest-point"
+
+
+def relax_angle_anchors(piece, within_distance, masked):
+    """Vertices of ``piece`` within D of the body, ignoring the normal test.
+
+    Parameters
+    ----------
+    piece : (p,) int array
+        Vertex ids of the piece.
+    within_distance : (n,) bool array
+    masked : (n,) bool array
+        Vertices the artist forced to be inpainted; never anchors.
+
+    Returns
+    -------
+    anchors : (a,) int array, possibly empty
+    """
+    return piece[within_distance[piece] & ~masked[piece]]
+
+
+def nearest_body_anchors(piece, sq_dist, max_distance):
+    """The rim of ``piece`` closest to the body: within D of its closest approach.
+
+    Parameters
+    ----------
+    piece : (p,) int array
+    sq_dist : (n,) float array
+        Squared distance of every vertex to the body.
+    max_distance : float
+        D.
+
+    Returns
+    -------
+    anchors : (a,) int array, non-empty
+    gap : float
+        Closest approach of the piece to the body.
+    """
+    dist = np.sqrt(sq_dist[piece])
+    gap = float(dist.min())
+    return piece[dist <= gap + max_distance], gap
+
+
+def nearest_part_anchors(piece, V, weighted, max_distance):
+    """The rim of ``piece`` closest to already weighted garment vertices.
+
+    Parameters
+    ----------
+    piece : (p,) int array
+    V : (n,3) float array
+    weighted : (w,) int array
+        Vertices (of other pieces) whose weights are final.
+    max_distance : float
+        D.
+
+    Returns
+    -------
+    anchors : (a,) int array
+    sources : (a,) int array
+        The weighted vertex each anchor copies.
+    gap : float
+        Closest approach (inf when nothing is weighted yet).
+    """
+    if weighted.size == 0:
+        return piece[:0], piece[:0], np.inf
+    dist, nearest = cKDTree(V[weighted]).query(V[piece])
+    gap = float(dist.min())
+    near = dist <= gap + max_distance
+    return piece[near], weighted[nearest[near]], gap
+
+
+def choose_fallback(policy, part_gap, body_gap):
+    """Pick the fallback for a piece that relax-angle could not anchor.
+
+    Parameters
+    ----------
+    policy : str
+        Settings' ``island_policy``.
+    part_gap, body_gap : float
+        Closest approach to the weighted garment and to the body.
+
+    Returns
+    -------
+    name : str
+        One of the ``POLICY_*`` names.
+    """
+    if policy == "closest-point":
+        return POLICY_CLOSEST_POINT
+    if policy == "relax":
+        return POLICY_NEAREST_BODY
+    if policy == "nearest-part":
+        return POLICY_NEAREST_PART if np.isfinite(part_gap) else POLICY_NEAREST_BODY
+    # auto: attach to whichever is closer, the rest of the garment or the body.
+    return POLICY_NEAREST_PART if part_gap <= body_gap else POLICY_NEAREST_BODY

@@ -1,0 +1,207 @@
+"""Closest-point matching of garment vertices against the body surface.
+
+A :class:`BodySurface` holds the body's arrays and its AABB tree, built once
+and reused for every garment of the character.
+"""
+
+import logging
+
+import igl
+import numpy as np
+import scipy.sparse as sp
+
+from .errors import InputError
+
+log = logging.getLogger(__name__)
+
+
+def vertex_normals(V, F):
+    """Area-weighted vertex normals; vertices in no (non-degenerate) face get zero.
+
+    Parameters
+    ----------
+    V : (n,3) float64 array
+    F : (m,3) int array
+
+    Returns
+    -------
+    N : (n,3) float64 array
+        Unit normals, or zero rows where undefined.
+    """
+    P = V[F]
+    face_n = np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0])  # length = 2·area: area weighting
+    N = np.zeros_like(V)
+    for k in range(3):
+        np.add.at(N, F[:, k], face_n)
+    length = np.linalg.norm(N, axis=1, keepdims=True)
+    return np.divide(N, length, out=np.zeros_like(N), where=length > 0)
+
+
+def _as_sparse_weights(W, n):
+    W = sp.csr_matrix(W, dtype=np.float64)
+    if W.shape[0] != n:
+        raise InputError(f"body weights have {W.shape[0]} rows for {n} body points")
+    if W.nnz and not np.all(np.isfinite(W.data)):
+        raise InputError("body weights contain NaN or infinite values")
+    return W
+
+
+class BodySurface:
+    """The source surface: points, triangles, weights, normals and an AABB tree.
+
+    Parameters
+    ----------
+    V : (n,3) float array
+        Body points, in the same space as the garments.
+    F : (m,3) int array
+        Triangles.
+    W : (n,J) dense array or scipy.sparse matrix
+        Body weights; rows should sum to 1.
+    """
+
+    def __init__(self, V, F, W):
+        self.V = np.ascontiguousarray(V, dtype=np.float64)
+        self.F = np.ascontiguousarray(F, dtype=np.int64)
+        if self.V.ndim != 2 or self.V.shape[1] != 3 or self.F.ndim != 2 or self.F.shape[1] != 3:
+            raise InputError("body must be (n,3) points and (m,3) triangles")
+        if self.F.size == 0:
+            raise InputError("body has no triangles")
+        if self.F.min() < 0 or self.F.max() >= len(self.V):
+            raise InputError("body triangle indices out of range")
+        if not np.all(np.isfinite(self.V)):
+            raise InputError("body points contain NaN or infinite values")
+        self.W = _as_sparse_weights(W, len(self.V))
+        self.N = vertex_normals(self.V, self.F)
+        self.max_influences = int(max(1, np.diff(self.W.indptr).max(initial=1)))
+        self._tree = igl.AABB()
+        self._tree.init(self.V, self.F)
+
+    @property
+    def n_joints(self):
+        """Number of weight columns J."""
+        return self.W.shape[1]
+
+    def closest_points(self, P):
+        """Closest point on the body for each query point.
+
+        Parameters
+        ----------
+        P : (q,3) float array
+
+        Returns
+        -------
+        sq_dist : (q,) float64 array
+        face : (q,) int64 array
+        point : (q,3) float64 array
+        """
+        P = np.ascontiguousarray(P, dtype=np.float64)
+        if len(P) == 0:
+            return np.zeros(0), np.zeros(0, np.int64), np.zeros((0, 3))
+        return self._tree.squared_distance(self.V, self.F, P)
+
+    def barycentric(self, face, point):
+        """Barycentric coordinates of ``point`` in body triangle ``face``.
+
+        Parameters
+        ----------
+        face : (q,) int array
+        point : (q,3) float array
+
+        Returns
+        -------
+        bary : (q,3) float64 array, rows sum to 1, entries clipped to [0, 1]
+        """
+        T = self.F[face]
+        bary = igl.barycentric_coordinates(
+            np.ascontiguousarray(point), self.V[T[:, 0]], self.V[T[:, 1]], self.V[T[:, 2]]
+        )
+        # Degenerate body triangles give NaN coordinates: fall back to the first corner.
+        bad = ~np.all(np.isfinite(bary), axis=1)
+        bary[bad] = (1.0, 0.0, 0.0)
+        np.clip(bary, 0.0, 1.0, out=bary)
+        return bary / bary.sum(axis=1, keepdims=True)
+
+    def interpolate(self, face, bary):
+        """Body weights and normals interpolated at surface points.
+
+        Parameters
+        ----------
+        face : (q,) int array
+        bary : (q,3) float array
+
+        Returns
+        -------
+        weights : (q,J) scipy.sparse.csr_matrix
+        normals : (q,3) float64 array, unit or zero
+        """
+        q = len(face)
+        T = self.F[face]
+        pick = sp.csr_matrix(
+            (bary.ravel(), (np.repeat(np.arange(q), 3), T.ravel())), shape=(q, len(self.V))
+        )
+        weights = (pick @ self.W).tocsr()
+        normals = np.einsum("qk,qkd->qd", bary, self.N[T])
+        length = np.linalg.norm(normals, axis=1, keepdims=True)
+        normals = np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
+        return weights, normals
+
+
+def match(body, V_garment, N_garment, max_distance, max_angle, allow_flipped):
+    """Closest-point match of every garment vertex against the body.
+
+    Parameters
+    ----------
+    body : BodySurface
+    V_garment : (n,3) float array
+    N_garment : (n,3) float array
+        Unit garment vertex normals (zero where undefined: never matched by angle).
+    max_distance : float
+        D, in the garment's units.
+    max_angle : float
+        θ in degrees.
+    allow_flipped : bool
+        Accept normals pointing the opposite way.
+
+    Returns
+    -------
+    result : dict with
+        ``weights`` (n,J) csr interpolated body weights, ``sq_dist`` (n,),
+        ``cos`` (n,) cosine between normals, ``within_distance`` (n,) bool,
+        ``within_angle`` (n,) bool, ``matched`` (n,) bool.
+    """
+    sq_dist, face, point = body.closest_points(V_garment)
+    bary = body.barycentric(face, point)
+    weights, body_normals = body.interpolate(face, bary)
+    cos = np.einsum("ij,ij->i", N_garment, body_normals)
+    within_distance = sq_dist <= max_distance * max_distance
+    within_angle = angle_ok(cos, N_garment, body_normals, max_angle, allow_flipped)
+    return {
+        "weights": weights,
+        "sq_dist": sq_dist,
+        "cos": cos,
+        "within_distance": within_distance,
+        "within_angle": within_angle,
+        "matched": within_distance & within_angle,
+    }
+
+
+def angle_ok(cos, N_a, N_b, max_angle, allow_flipped):
+    """Whether the angle between two unit normals passes the test.
+
+    Parameters
+    ----------
+    cos : (n,) float array
+    N_a, N_b : (n,3) float arrays
+        Used only to reject zero (undefined) normals.
+    max_angle : float
+        Degrees.
+    allow_flipped : bool
+
+    Returns
+    -------
+    ok : (n,) bool array
+    """
+    defined = (np.abs(N_a).sum(axis=1) > 0) & (np.abs(N_b).sum(axis=1) > 0)
+    value = np.abs(cos) if allow_flipped else cos
+    # Compare cosines rather than arccos: no NaN from rounding past ±1.
+    return defined & (value >= np.cos(np.radians(max_angle)) - 1e-12)

@@ -1,0 +1,285 @@
+"""The array front door: :func:`transfer_weights` and its :class:`TransferResult`.
+
+Stages: clean-up (weld, orient) → closest-point match → anchors for unmatched
+pieces → inpainting → smoothing → influence limiting → back to the original points.
+"""
+
+import dataclasses
+import logging
+import time
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.spatial import cKDTree
+
+from . import cleanup, influences, inpainting, islands, smoothing
+from .errors import InputError
+from .matching import BodySurface, angle_ok, match, vertex_normals
+from .settings import DEFAULT_SETTINGS, TOLERANCES
+
+log = logging.getLogger(__name__)
+
+
+@dataclasses.dataclass(frozen=True)
+class IslandReport:
+    """What happened to one connected piece of the garment."""
+
+    index: int
+    n_vertices: int
+    n_matched: int
+    policy: str
+    gap: float = 0.0
+
+
+@dataclasses.dataclass(frozen=True)
+class TransferResult:
+    """Weights for every garment point and why each got them.
+
+    All per-point arrays have shape (n,) and refer to the input points.
+    ``weights_csr`` is (n,J) sparse; :attr:`weights` is its dense copy.
+    """
+
+    weights_csr: sp.csr_matrix
+    matched: np.ndarray
+    inpainted: np.ndarray
+    fallback: np.ndarray
+    smoothed: np.ndarray
+    rejected_distance: np.ndarray
+    rejected_angle: np.ndarray
+    masked: np.ndarray
+    unreferenced: np.ndarray
+    islands: tuple
+    flipped_pieces: int
+    max_influences: int
+    max_distance: float
+    timings: dict
+
+    @property
+    def weights(self):
+        """(n,J) float64 dense weights, rows sum to 1."""
+        return self.weights_csr.toarray()
+
+    def sparse_influences(self):
+        """(indices (n,K) int32, weights (n,K) float32), sorted by weight, padded with 0."""
+        return influences.pack_influences(self.weights_csr, self.max_influences)
+
+
+def _validate_garment(V, F):
+    V = np.ascontiguousarray(V, dtype=np.float64)
+    F = np.ascontiguousarray(F, dtype=np.int64).reshape(-1, 3) if np.size(F) else np.zeros((0, 3), np.int64)
+    if V.ndim != 2 or V.shape[1] != 3:
+        raise InputError(f"garment points must be (n,3), got {V.shape}")
+    if not np.all(np.isfinite(V)):
+        raise InputError(f"garment has {int((~np.isfinite(V)).any(axis=1).sum())} NaN or infinite points")
+    if F.size and (F.min() < 0 or F.max() >= len(V)):
+        raise InputError("garment triangle indices out of range")
+    return V, F
+
+
+def _set_rows(W, rows, values):
+    """Copy of csr ``W`` with ``rows`` ((r,) int) replaced by csr ``values`` ((r,J))."""
+    keep = np.ones(W.shape[0])
+    keep[rows] = 0.0
+    scatter = sp.csr_matrix((np.ones(rows.size), (rows, np.arange(rows.size))), shape=(W.shape[0], rows.size))
+    return (sp.diags(keep) @ W + scatter @ values).tocsr()
+
+
+class _Solve:
+    """State of one garment's solve on the welded mesh (internal)."""
+
+    def __init__(self, body, V, F, settings, max_distance, mask):
+        self.body, self.V, self.F, self.settings, self.D = body, V, F, settings, max_distance
+        self.timings = {}
+        started = time.perf_counter()
+        self.F_oriented, _ = cleanup.oriented_faces(F)
+        self.labels, self.count = cleanup.vertex_components(F, len(V))
+        normals = vertex_normals(V, self.F_oriented)
+        self.m = match(body, V, normals, max_distance, settings.max_angle, settings.allow_flipped_normals)
+        self.flipped_pieces = self._orient_pieces(normals)
+        self.timings["closest_point"] = time.perf_counter() - started
+        self.masked = mask & self.m["matched"]
+        self.known = self.m["matched"] & ~mask
+        self.mask = mask
+        self.fallback = np.zeros(len(V), dtype=bool)
+        self.inpainted = np.zeros(len(V), dtype=bool)
+        self.W = sp.diags(self.known.astype(np.float64)) @ self.m["weights"]
+        self.reports = {}
+
+    def _orient_pieces(self, normals):
+        # A piece whose near-body normals mostly oppose the body's was wound inwards.
+        near = self.m["within_distance"] & (self.labels >= 0)
+        vote = np.bincount(self.labels[near], weights=self.m["cos"][near], minlength=self.count)
+        flip = vote < 0
+        if flip.any():
+            sign = np.where((self.labels >= 0) & flip[np.maximum(self.labels, 0)], -1.0, 1.0)
+            self.m["cos"] = self.m["cos"] * sign
+            normals = normals * sign[:, None]
+            ok = angle_ok(self.m["cos"], normals, normals, self.settings.max_angle, self.settings.allow_flipped_normals)
+            self.m["within_angle"] = ok
+            self.m["matched"] = ok & self.m["within_distance"]
+        return int(flip.sum())
+
+    def pieces(self):
+        return [np.flatnonzero(self.labels == c) for c in range(self.count)]
+
+    def anchor(self, anchors, weights, policy_name, piece_id, gap=0.0):
+        self.known[anchors] = True
+        self.fallback[anchors] = True
+        self.W = _set_rows(self.W, anchors, weights)
+        self.reports[piece_id] = (policy_name, gap)
+
+    def solve(self, piece_ids):
+        """Inpaint the unknown vertices of the given pieces."""
+        if not hasattr(self, "Q"):
+            started = time.perf_counter()
+            self.Q = inpainting.inpainting_operator(self.V, self.F, self.settings.dirichlet_weight)
+            self.timings["laplacian"] = time.perf_counter() - started
+        in_pieces = np.isin(self.labels, list(piece_ids)) if piece_ids else np.zeros(len(self.V), bool)
+        unknown = in_pieces & ~self.known
+        if not unknown.any():
+            return
+        X = inpainting.inpaint(self.Q, self.W, unknown, self.settings.solver, self.timings)
+        rows = np.flatnonzero(unknown)
+        self.W = _set_rows(self.W, rows, X)
+        self.known[rows] = True
+        self.inpainted[rows] = True
+
+
+def _anchor_unmatched_pieces(state):
+    """Give every piece with no matched vertex anchors, then solve everything."""
+    policy = state.settings.island_policy
+    pieces = state.pieces()
+    orphan = []
+    for c, piece in enumerate(pieces):
+        if state.known[piece].any():
+            state.reports[c] = (islands.POLICY_MATCHED, 0.0)
+        elif policy == "closest-point":
+            state.anchor(piece, state.m["weights"][piece], islands.POLICY_CLOSEST_POINT, c)
+        else:
+            anchors = islands.relax_angle_anchors(piece, state.m["within_distance"], state.mask)
+            if anchors.size:
+                state.anchor(anchors, state.m["weights"][anchors], islands.POLICY_RELAX_ANGLE, c)
+            else:
+                orphan.append(c)
+    state.solve([c for c in range(len(pieces)) if c not in orphan])
+    # Attach the closest orphan first: it may become the part another orphan hangs on.
+    while orphan:
+        weighted = np.flatnonzero(state.known & (state.labels >= 0))
+        options = [_fallback_option(state, policy, pieces[c], weighted) + (c,) for c in orphan]
+        gap, name, anchors, weights, c = min(options, key=lambda o: (o[0], o[4]))
+        state.anchor(anchors, weights, name, c, gap)
+        state.solve([c])
+        orphan.remove(c)
+
+
+def _fallback_option(state, policy, piece, weighted):
+    """(gap, policy name, anchors, anchor weights) for an orphan piece."""
+    part_anchors, sources, part_gap = islands.nearest_part_anchors(piece, state.V, weighted, state.D)
+    body_anchors, body_gap = islands.nearest_body_anchors(piece, state.m["sq_dist"], state.D)
+    name = islands.choose_fallback(policy, part_gap, body_gap)
+    if name == islands.POLICY_NEAREST_PART:
+        return part_gap, name, part_anchors, state.W[sources]
+    if name == islands.POLICY_CLOSEST_POINT:
+        return body_gap, name, piece, state.m["weights"][piece]
+    return body_gap, name, body_anchors, state.m["weights"][body_anchors]
+
+
+def _unreferenced_weights(state):
+    """Points in no face copy the nearest weighted garment point (or the body)."""
+    loose = np.flatnonzero(state.labels < 0)
+    if loose.size == 0:
+        return
+    weighted = np.flatnonzero(state.labels >= 0)
+    if weighted.size:
+        _, nearest = cKDTree(state.V[weighted]).query(state.V[loose])
+        state.W = _set_rows(state.W, loose, state.W[weighted[nearest]])
+    else:
+        state.W = _set_rows(state.W, loose, state.m["weights"][loose])
+    state.fallback[loose] = True
+
+
+def transfer_weights(V_body, F_body, W_body, V_garment, F_garment, settings=None, *, body=None, inpaint_mask=None):
+    """Transfer skin weights from a body surface to a garment.
+
+    Parameters
+    ----------
+    V_body : (nb,3) float array or None
+        Body points (ignored when ``body`` is given).
+    F_body : (mb,3) int array or None
+    W_body : (nb,J) dense array or scipy.sparse matrix, or None
+    V_garment : (n,3) float array
+        Garment points, in the body's space.
+    F_garment : (m,3) int array
+        Garment triangles.
+    settings : TransferSettings, optional
+    body : BodySurface, optional
+        A prepared body, reused across garments.
+    inpaint_mask : (n,) bool array, optional
+        Points that must be inpainted, never copied.
+
+    Returns
+    -------
+    result : TransferResult
+    """
+    settings = settings or DEFAULT_SETTINGS
+    body = body if body is not None else BodySurface(V_body, F_body, W_body)
+    V, F = _validate_garment(V_garment, F_garment)
+    started = time.perf_counter()
+    diag = cleanup.bounding_diagonal(V)
+    scale = diag if diag > 0 else cleanup.bounding_diagonal(body.V)
+    D = settings.max_distance_ratio * scale
+    rep, welded = cleanup.weld_map(V, TOLERANCES.merge * scale)
+    mask = np.zeros(len(welded), dtype=bool)
+    if inpaint_mask is not None:
+        inpaint_mask = np.asarray(inpaint_mask, dtype=bool)
+        if inpaint_mask.shape != (len(V),):
+            raise InputError(f"inpaint mask has shape {inpaint_mask.shape} for {len(V)} points")
+        np.logical_or.at(mask, rep, inpaint_mask)
+    state = _Solve(body, V[welded], cleanup.solve_faces(F, rep), settings, D, mask)
+    _anchor_unmatched_pieces(state)
+    _unreferenced_weights(state)
+    t0 = time.perf_counter()
+    region = smoothing.smoothing_region(state.V, state.F, state.inpainted, D) & (state.labels >= 0)
+    W = smoothing.smooth(state.W, state.F, region, settings.smooth_steps, settings.smooth_strength)
+    state.timings["smoothing"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    K = settings.max_influences or body.max_influences
+    W = influences.limit_influences(W, K, settings.prune)
+    W = _repair_empty_rows(W, state.m["weights"], K)
+    state.timings["influences"] = time.perf_counter() - t0
+    state.timings["total"] = time.perf_counter() - started
+    return _result(state, W[rep], rep, region, K, D)
+
+
+def _repair_empty_rows(W, closest, K):
+    empty = np.flatnonzero(np.diff(W.indptr) == 0)
+    if empty.size:
+        log.warning("%d points lost every weight in the solve; they copy the closest body point", empty.size)
+        W = _set_rows(W, empty, influences.limit_influences(closest[empty], K, "hard"))
+    return W
+
+
+def _result(state, W, rep, region, K, D):
+    m = state.m
+    n_matched = np.bincount(np.maximum(state.labels, 0), weights=(m["matched"] & (state.labels >= 0)), minlength=state.count)
+    sizes = np.bincount(state.labels[state.labels >= 0], minlength=state.count)
+    reports = tuple(
+        IslandReport(c, int(sizes[c]), int(n_matched[c]), *state.reports.get(c, (islands.POLICY_MATCHED, 0.0)))
+        for c in range(state.count)
+    )
+    return TransferResult(
+        weights_csr=W.tocsr(),
+        matched=(state.known & ~state.inpainted & ~state.fallback)[rep],
+        inpainted=(state.inpainted & ~state.fallback)[rep],
+        fallback=state.fallback[rep],
+        smoothed=region[rep],
+        rejected_distance=(~m["within_distance"])[rep],
+        rejected_angle=(m["within_distance"] & ~m["within_angle"])[rep],
+        masked=state.masked[rep],
+        unreferenced=(state.labels < 0)[rep],
+        islands=reports,
+        flipped_pieces=state.flipped_pieces,
+        max_influences=int(K),
+        max_distance=float(D),
+        timings=dict(state.timings),
+    )
