@@ -5,6 +5,7 @@ report and tests all read the same record.
 """
 
 import dataclasses
+import json
 
 import numpy as np
 
@@ -76,6 +77,35 @@ class GarmentReport:
         """JSON-ready dict (numpy scalars converted)."""
         return _jsonable(dataclasses.asdict(self))
 
+    @classmethod
+    def from_transfer(cls, path, skeleton, transfer, settings, sources, seconds):
+        """A ``bound`` report from a ``TransferResult``.
+
+        Parameters
+        ----------
+        path, skeleton : str
+        transfer : TransferResult
+            Its (n,) bool masks are counted.
+        settings : TransferSettings
+        sources : dict
+            Field name -> source.
+        seconds : float
+            Wall time of the transfer, kept as ``timings["total"]`` unless given.
+        """
+        def count(mask):
+            return int(np.count_nonzero(mask))
+
+        timings = {k: float(v) for k, v in transfer.timings.items()}
+        timings.setdefault("total", float(seconds))
+        return cls(path, "bound", skeleton=skeleton, points=len(transfer.matched),
+                   matched=count(transfer.matched), inpainted=count(transfer.inpainted),
+                   fallback=count(transfer.fallback),
+                   rejected_distance=count(transfer.rejected_distance),
+                   rejected_angle=count(transfer.rejected_angle), masked=count(transfer.masked),
+                   islands=[_island(i) for i in transfer.islands],
+                   influences=int(transfer.max_influences), timings=timings,
+                   settings=dataclasses.asdict(settings), sources=dict(sources))
+
 
 @dataclasses.dataclass
 class StageReport:
@@ -122,6 +152,12 @@ class StageReport:
         data["ok"] = self.ok
         return _jsonable(data)
 
+    def write_json(self, path):
+        """Write :meth:`to_dict` as indented JSON to ``path``."""
+        with open(path, "w", encoding="utf-8") as handle:
+            json.dump(self.to_dict(), handle, indent=2, sort_keys=True)
+            handle.write("\n")
+
 
 def summary_line(garment):
     """One human line about ``garment`` for stderr.
@@ -140,6 +176,13 @@ def summary_line(garment):
                 f"{garment.inpainted} inpainted, {garment.fallback} fallback, "
                 f"K={garment.influences}, {sum(garment.timings.values()):.2f}s")
     return f"{head}: {garment.reason}" if garment.reason else head
+
+
+def _island(island):
+    # IslandReport is a dataclass; accept namedtuples and dicts too.
+    if dataclasses.is_dataclass(island):
+        return dataclasses.asdict(island)
+    return dict(island._asdict()) if hasattr(island, "_asdict") else dict(island)
 
 
 def _jsonable(value):
