@@ -1,0 +1,445 @@
+"""Test poses derived from joint names, for judging a transfer by deforming it.
+
+Joints are recognised by their leaf name (case-insensitive, any ``ns:`` prefix
+dropped) in the common humanoid naming styles:
+
+* Mixamo / Ready Player Me: ``LeftArm LeftForeArm LeftUpLeg LeftLeg Spine
+  Spine1 Spine2 Neck`` (optionally ``mixamorig:LeftArm``);
+* VRM humanoid: ``leftUpperArm leftLowerArm leftUpperLeg leftLowerLeg spine
+  chest upperChest neck``;
+* Unreal: ``upperarm_l lowerarm_l thigh_l calf_l spine_01.. neck_01``;
+* ``L_`` / ``R_`` prefixes or ``_L`` / ``_R`` suffixes (``L_UpperArm L_Elbow
+  L_Hip L_Knee``, ``UpperArm_L`` ...).
+
+Each pose rotates a few joints about the body's own axes (up, left, front) at
+their rest pivots; rotations compose down the hierarchy, so a shoulder
+rotation carries the elbow.  Because the extra rotation of joint ``j`` is
+expressed in skeleton space as ``Δ_j = R_j · Δ_parent(j)`` (row vectors, ``R_j``
+rotating about the bind position of ``j``), the skinning transform
+``inv(bind_j) · posed_j`` with ``posed_j = bind_j · Δ_j`` is ``Δ_j`` itself,
+exactly what ``UsdSkel.SkeletonQuery.ComputeSkinningTransforms`` returns.
+"""
+
+import dataclasses
+import logging
+import re
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+#: Sided base names (side token removed, ``_`` and ``.`` dropped) per role.
+_SIDED_ROLES = {
+    "upperarm": ("arm", "upperarm"),
+    "forearm": ("forearm", "lowerarm", "elbow"),
+    "thigh": ("upleg", "upperleg", "thigh", "hip"),
+    "calf": ("leg", "lowerleg", "calf", "knee", "shin"),
+}
+_HIPS = ("hips", "pelvis", "hip", "root")
+_HEAD = ("head",)
+_SPINE = re.compile(r"^(spine\d*|chest|upperchest)$")
+_NECK = re.compile(r"^neck\d*$")
+_SIDE_PATTERNS = (
+    (re.compile(r"^left[_.]?(.+)$"), "L"),
+    (re.compile(r"^right[_.]?(.+)$"), "R"),
+    (re.compile(r"^l[_.](.+)$"), "L"),
+    (re.compile(r"^r[_.](.+)$"), "R"),
+    (re.compile(r"^(.+)[_.]l$"), "L"),
+    (re.compile(r"^(.+)[_.]r$"), "R"),
+)
+_UP_AXES = {"Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0), "X": (1.0, 0.0, 0.0)}
+
+
+@dataclasses.dataclass(frozen=True)
+class Pose:
+    """One test pose.
+
+    Attributes
+    ----------
+    name : str
+        Short identifier, e.g. ``"arms_raised"``.
+    skinning_transforms : (J, 4, 4) float64 array
+        Per joint ``inv(bind_j) · posed_j`` in skeleton space, row-vector
+        convention, so that ``p' = Σ_j w_j · [p, 1] · X_j``.
+    """
+
+    name: str
+    skinning_transforms: np.ndarray
+
+
+@dataclasses.dataclass(frozen=True)
+class BodyFrame:
+    """The body's own axes in skeleton space (unit, orthonormal).
+
+    Attributes
+    ----------
+    up, left, front : (3,) float64 arrays
+        ``left`` points to the character's left, ``front = left × up``.
+    """
+
+    up: np.ndarray
+    left: np.ndarray
+    front: np.ndarray
+
+
+def leaf_key(joint_path):
+    """Normalise a joint path to ``(side, base)`` for role matching.
+
+    Parameters
+    ----------
+    joint_path : str
+        Joint path such as ``"Hips/Spine/mixamorig:LeftArm"``.
+
+    Returns
+    -------
+    side : str
+        ``"L"``, ``"R"`` or ``""``.
+    base : str
+        Lower-case leaf name without namespace, side token, ``_`` and ``.``.
+    """
+    leaf = str(joint_path).split("/")[-1].split(":")[-1].lower()
+    for pattern, side in _SIDE_PATTERNS:
+        m = pattern.match(leaf)
+        if m:
+            return side, re.sub(r"[_.\s]", "", m.group(1))
+    return "", re.sub(r"[_.\s]", "", leaf)
+
+
+def _depths(parents):
+    """Number of ancestors of every joint; (J,) int array."""
+    depth = np.zeros(len(parents), dtype=np.int64)
+    for j in _topological(parents):
+        depth[j] = 0 if parents[j] < 0 else depth[parents[j]] + 1
+    return depth
+
+
+def _topological(parents):
+    """Joint indices ordered so that parents come before children."""
+    parents = np.asarray(parents, dtype=np.int64)
+    order, placed = [], np.zeros(len(parents), dtype=bool)
+    while len(order) < len(parents):
+        ready = [j for j in range(len(parents)) if not placed[j]
+                 and (parents[j] < 0 or placed[parents[j]])]
+        if not ready:
+            raise ValueError("joint parents contain a cycle")
+        order.extend(ready)
+        placed[ready] = True
+    return order
+
+
+def find_roles(joint_names, parents):
+    """Map body roles to joint indices by name.
+
+    Parameters
+    ----------
+    joint_names : (J,) sequence of str
+        Joint paths (or names).
+    parents : (J,) int array
+        Parent index per joint, -1 for roots.
+
+    Returns
+    -------
+    dict[str, int]
+        Keys among ``upperarm_L/R, forearm_L/R, thigh_L/R, calf_L/R, hips,
+        head, spine, chest, neck``; a role that is not found is absent.
+    """
+    keys = [leaf_key(n) for n in joint_names]
+    depth = _depths(parents)
+    roles = {}
+    for role, bases in _SIDED_ROLES.items():
+        for side in "LR":
+            hits = [j for j, k in enumerate(keys) if k[0] == side and k[1] in bases]
+            if hits:
+                roles[f"{role}_{side}"] = min(hits, key=lambda j: (bases.index(keys[j][1]), depth[j]))
+    for side in "LR":   # SMPL-like "L_Shoulder" is the upper arm: take the forearm's parent
+        fore = roles.get(f"forearm_{side}")
+        if f"upperarm_{side}" not in roles and fore is not None and parents[fore] >= 0:
+            roles[f"upperarm_{side}"] = int(parents[fore])
+    roles.update(_unsided_roles(keys, depth))
+    return roles
+
+
+def _unsided_roles(keys, depth):
+    """Roles of the torso chain (hips, head, spine, chest, neck) from ``leaf_key`` results."""
+    roles = {}
+    unsided = [(j, base) for j, (side, base) in enumerate(keys) if not side]
+    for role, names in (("hips", _HIPS), ("head", _HEAD)):
+        hits = [j for j, base in unsided if base in names]
+        if hits:
+            roles[role] = min(hits, key=lambda j: (names.index(keys[j][1]), depth[j]))
+    spine = sorted((j for j, base in unsided if _SPINE.match(base)), key=lambda j: depth[j])
+    if spine:
+        roles["spine"] = spine[0]
+        chest = [j for j in spine if keys[j][1] == "chest"]
+        if chest or len(spine) > 1:
+            roles["chest"] = chest[0] if chest else spine[1]
+    neck = sorted((j for j, base in unsided if _NECK.match(base)), key=lambda j: depth[j])
+    if neck:
+        roles["neck"] = neck[0]
+    return roles
+
+
+def _unit(v):
+    """``v / |v|`` or None for a (near) zero vector."""
+    n = np.linalg.norm(v)
+    return v / n if n > 1e-12 else None
+
+
+def body_frame(positions, roles, up_axis="Y"):
+    """Derive the body's up, left and front axes.
+
+    Parameters
+    ----------
+    positions : (J, 3) float array
+        Rest (bind) positions of the joints in skeleton space.
+    roles : dict[str, int]
+        Output of :func:`find_roles`.
+    up_axis : str or None
+        Stage up axis (``"Y"`` or ``"Z"``), used when hips→head is unknown.
+
+    Returns
+    -------
+    BodyFrame or None
+        None when left and right cannot be told apart (no sided arm or leg pair).
+    """
+    up = None
+    if "hips" in roles and "head" in roles:
+        up = _unit(positions[roles["head"]] - positions[roles["hips"]])
+    if up is None:
+        up = np.array(_UP_AXES.get(str(up_axis or "Y").upper(), _UP_AXES["Y"]))
+    left = None
+    for role in ("upperarm", "thigh"):
+        if left is None and f"{role}_L" in roles and f"{role}_R" in roles:
+            left = positions[roles[f"{role}_L"]] - positions[roles[f"{role}_R"]]
+            left = _unit(left - np.dot(left, up) * up)
+    if left is None:
+        return None
+    return BodyFrame(up=up, left=left, front=np.cross(left, up))
+
+
+def rotation_about(axis, degrees, pivot):
+    """Rigid 4×4 row-vector transform rotating about ``axis`` through ``pivot``.
+
+    Parameters
+    ----------
+    axis : (3,) float array
+        Rotation axis (normalised here); right-hand rule.
+    degrees : float
+        Angle.
+    pivot : (3,) float array
+        A point on the axis, kept fixed.
+
+    Returns
+    -------
+    (4, 4) float64 array
+        ``M`` with ``[p, 1] · M = [pivot + R (p − pivot), 1]``.
+    """
+    a = np.asarray(axis, dtype=np.float64) / np.linalg.norm(axis)
+    t = np.radians(degrees)
+    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    R = np.eye(3) + np.sin(t) * K + (1 - np.cos(t)) * (K @ K)     # column-vector R
+    M = np.eye(4)
+    M[:3, :3] = R.T
+    M[3, :3] = pivot - pivot @ R.T
+    return M
+
+
+def _signed_angle(axis, direction, target, degrees):
+    """Angle sign so that rotating ``direction`` about ``axis`` moves it towards ``target``."""
+    push = np.dot(np.cross(axis, direction), target)
+    return degrees if push >= 0 else -degrees
+
+
+def _compose(parents, local):
+    """Chain per-joint extra rotations down the hierarchy.
+
+    Parameters
+    ----------
+    parents : (J,) int array
+    local : dict[int, (4, 4) array]
+        Extra rotation of a joint about its own rest pivot, skeleton space.
+
+    Returns
+    -------
+    (J, 4, 4) float64 array
+        ``Δ_j = R_j · Δ_parent(j)``, the skinning transforms.
+    """
+    X = np.tile(np.eye(4), (len(parents), 1, 1))
+    for j in _topological(parents):
+        own = local.get(j, np.eye(4))
+        X[j] = own if parents[j] < 0 else own @ X[parents[j]]
+    return X
+
+
+class _PoseBuilder:
+    """Holds positions, roles and axes; builds the per-joint rotations of each pose."""
+
+    def __init__(self, positions, roles, frame):
+        self.P, self.roles, self.f = positions, roles, frame
+
+    def has(self, *names):
+        return all(n in self.roles for n in names)
+
+    def direction(self, role, child_role, fallback):
+        """Rest direction of a bone (child − joint), or ``fallback``."""
+        if child_role in self.roles:
+            d = _unit(self.P[self.roles[child_role]] - self.P[self.roles[role]])
+            if d is not None:
+                return d
+        return np.asarray(fallback, dtype=np.float64)
+
+    def turn(self, role, axis, direction, target, degrees):
+        """``{joint: rotation}`` moving ``direction`` by ``degrees`` towards ``target``."""
+        j = self.roles[role]
+        angle = _signed_angle(axis, direction, target, degrees)
+        return {j: rotation_about(axis, angle, self.P[j])}
+
+    def towards(self, role, direction, target, degrees, fallback_axis):
+        """Rotate about ``direction × target`` (the plane holding both)."""
+        axis = _unit(np.cross(direction, target))
+        return self.turn(role, fallback_axis if axis is None else axis, direction, target, degrees)
+
+    def arm(self, side):
+        sign = 1.0 if side == "L" else -1.0
+        return self.direction(f"upperarm_{side}", f"forearm_{side}", sign * self.f.left)
+
+    def leg(self, side):
+        return self.direction(f"thigh_{side}", f"calf_{side}", -self.f.up)
+
+
+def _arms_frontal(b, degrees, target):
+    """Both upper arms rotated in the frontal plane towards ``target`` (±up)."""
+    if not b.has("upperarm_L", "upperarm_R"):
+        return None
+    rot = {}
+    for s in "LR":
+        rot.update(b.turn(f"upperarm_{s}", b.f.front, b.arm(s), target, degrees))
+    return rot
+
+
+def _arms_forward(b):
+    """Upper arms 80° towards the front, elbows bent 40° further."""
+    if not b.has("upperarm_L", "upperarm_R", "forearm_L", "forearm_R"):
+        return None
+    rot = {}
+    for s in "LR":
+        rot.update(b.towards(f"upperarm_{s}", b.arm(s), b.f.front, 80.0, b.f.left))
+        fore = b.direction(f"forearm_{s}", f"_hand_{s}", b.arm(s))
+        rot.update(b.towards(f"forearm_{s}", fore, b.f.front, 40.0, b.f.left))
+    return rot
+
+
+def _stride(b):
+    """Left hip flexed 45° (knee bent 60°), right hip extended 30°."""
+    if not b.has("thigh_L", "thigh_R", "calf_L"):
+        return None
+    rot = b.turn("thigh_L", b.f.left, b.leg("L"), b.f.front, 45.0)
+    rot.update(b.turn("thigh_R", b.f.left, b.leg("R"), -b.f.front, 30.0))
+    rot.update(b.turn("calf_L", b.f.left, -b.f.up, -b.f.front, 60.0))
+    return rot
+
+
+def _straddle(b):
+    """Both hips abducted 35° in the frontal plane."""
+    if not b.has("thigh_L", "thigh_R"):
+        return None
+    rot = b.turn("thigh_L", b.f.front, b.leg("L"), b.f.left, 35.0)
+    rot.update(b.turn("thigh_R", b.f.front, b.leg("R"), -b.f.left, 35.0))
+    return rot
+
+
+def _sitting(b):
+    """Hips flexed 80°, knees bent 85°."""
+    if not b.has("thigh_L", "thigh_R", "calf_L", "calf_R"):
+        return None
+    rot = {}
+    for s in "LR":
+        rot.update(b.turn(f"thigh_{s}", b.f.left, b.leg(s), b.f.front, 80.0))
+        rot.update(b.turn(f"calf_{s}", b.f.left, -b.f.up, -b.f.front, 85.0))
+    return rot
+
+
+def _spine_twist(b):
+    """Spine 30°, chest 25°, neck 20° about the up axis (chest optional)."""
+    if not b.has("spine", "neck"):
+        return None
+    rot = {}
+    for role, degrees in (("spine", 30.0), ("chest", 25.0), ("neck", 20.0)):
+        if role in b.roles and b.roles[role] not in rot:
+            j = b.roles[role]
+            rot[j] = rotation_about(b.f.up, degrees, b.P[j])
+    return rot
+
+
+_POSES = (
+    ("arms_raised", lambda b: _arms_frontal(b, 70.0, b.f.up)),
+    ("arms_lowered", lambda b: _arms_frontal(b, 65.0, -b.f.up)),
+    ("arms_forward", _arms_forward),
+    ("stride", _stride),
+    ("straddle", _straddle),
+    ("sitting", _sitting),
+    ("spine_twist", _spine_twist),
+)
+
+
+def _hand_roles(joint_names, parents, roles):
+    """Children of the forearms (hands), keyed ``_hand_L`` / ``_hand_R``, for bone directions."""
+    out = {}
+    for s in "LR":
+        fore = roles.get(f"forearm_{s}")
+        kids = [j for j in range(len(parents)) if parents[j] == fore] if fore is not None else []
+        if kids:
+            named = [j for j in kids if leaf_key(joint_names[j])[1] in ("hand", "wrist")]
+            out[f"_hand_{s}"] = (named or kids)[0]
+    return out
+
+
+def test_poses(joint_names, parents, bind_transforms, up_axis="Y"):
+    """Build the standard test poses for a humanoid skeleton.
+
+    Parameters
+    ----------
+    joint_names : (J,) sequence of str
+        Joint paths in skeleton order (``Skeleton.joints``).
+    parents : (J,) int array
+        Parent index per joint, -1 for roots.
+    bind_transforms : (J, 4, 4) float array
+        Bind transforms in skeleton space, row-vector convention (translation
+        in row 3).
+    up_axis : str or None
+        Stage up axis, used only when hips→head is not available.
+
+    Returns
+    -------
+    list[Pose]
+        Among ``arms_raised, arms_lowered, arms_forward, stride, straddle,
+        sitting, spine_twist``; a pose whose joints are missing is skipped
+        (logged).  Empty when left and right cannot be identified and there
+        is no spine.
+    """
+    parents = np.asarray(parents, dtype=np.int64)
+    positions = np.asarray(bind_transforms, dtype=np.float64)[:, 3, :3]
+    roles = find_roles(joint_names, parents)
+    roles.update(_hand_roles(joint_names, parents, roles))
+    frame = body_frame(positions, roles, up_axis)
+    if frame is None:
+        log.info("test poses: no left/right arm or leg pair found; only spine poses possible")
+        up = np.array(_UP_AXES.get(str(up_axis or "Y").upper(), _UP_AXES["Y"]))
+        frame = BodyFrame(up=up, left=np.zeros(3), front=np.zeros(3))
+        roles = {k: v for k, v in roles.items() if k in ("spine", "chest", "neck")}
+    builder = _PoseBuilder(positions, roles, frame)
+    poses = []
+    for name, make in _POSES:
+        rot = make(builder)
+        if rot is None:
+            log.info("test poses: skipping %s (joints not found)", name)
+            continue
+        poses.append(Pose(name, _compose(parents, rot)))
+    return poses
+
+
+# pytest would otherwise collect ``test_poses`` when a test module imports it by name.
+test_poses.__test__ = False
+
+__all__ = ["Pose", "BodyFrame", "test_poses", "find_roles", "body_frame", "leaf_key",
+           "rotation_about"]
