@@ -14,8 +14,9 @@ DCC importers use), so whatever we call a body is a body everywhere. Rules:
 
 A garment's skeleton, when a SkelRoot holds bodies of several skeletons: the one
 its inherited ``skel:skeleton`` names, if that skeleton has bodies; else the one
-whose body shares the longest path prefix with the garment (nearest in
-namespace); ties go to the first skeleton path in sorted order.
+whose body shares the deepest common ancestor with the garment, then the one
+fewest namespace steps away; remaining ties go to the first skeleton path in
+sorted order (logged).
 
 Descriptors carry paths only; :mod:`meshdata` reads the arrays.
 """
@@ -65,6 +66,7 @@ class _Root:
     rigid: dict = dataclasses.field(default_factory=dict)     # skeleton -> [mesh paths]
     bound: dict = dataclasses.field(default_factory=dict)     # our garment path -> skeleton
     garments: list = dataclasses.field(default_factory=list)  # all garment paths, in order
+    broken: list = dataclasses.field(default_factory=list)    # skinned-looking, unusable
 
 
 def _predicate():
@@ -133,14 +135,31 @@ def _classify_bindings(stage, root):
                 kind.setdefault(skel, []).append(path)
 
 
+def _has_authored_influences(prim):
+    attr = prim.GetAttribute("primvars:skel:jointIndices")
+    return bool(attr) and attr.HasAuthoredValue()
+
+
 def _collect_garments(stage, root):
-    """Every Mesh owned by ``root`` that is neither a body nor rigid."""
+    """Every Mesh owned by ``root`` that is neither a body nor rigid.
+
+    An unmarked mesh with authored joint influences that UsdSkel cannot use
+    (no Skeleton, no SkelBindingAPI, bad interpolation) is a broken body, not
+    a garment: it is set aside, so we never overwrite somebody's skinning.
+    """
     taken = {p for group in (root.bodies, root.rigid) for paths in group.values() for p in paths}
     for prim in Usd.PrimRange(stage.GetPrimAtPath(root.path), _predicate()):
         if not prim.IsA(UsdGeom.Mesh) or nearest_skel_root(prim).GetPath() != root.path:
             continue
-        if str(prim.GetPath()) not in taken:
-            root.garments.append(str(prim.GetPath()))
+        path = str(prim.GetPath())
+        if path in taken:
+            continue
+        if _has_authored_influences(prim) and not is_marked_garment(prim):
+            logger.warning("%s", prim_message(path, (
+                "has joint influences UsdSkel cannot use; neither a body nor a garment")))
+            root.broken.append(path)
+        else:
+            root.garments.append(path)
 
 
 def _scan(stage):
@@ -222,24 +241,32 @@ def _check_reachable(stage, garment, skel_root):
         prim = prim.GetParent()
 
 
+def _broken_reason(stage, path):
+    prim = stage.GetPrimAtPath(path)
+    targets = UsdSkel.BindingAPI(prim).GetSkeletonRel().GetTargets() if prim.HasAPI(
+        UsdSkel.BindingAPI) else []
+    for target in targets:
+        skel = stage.GetPrimAtPath(target)
+        if not skel or not skel.IsA(UsdSkel.Skeleton):
+            return f"<{path}> skel:skeleton targets <{target}>, which is not a Skeleton"
+    if not prim.HasAPI(UsdSkel.BindingAPI):
+        return f"<{path}> has joint influences but no SkelBindingAPI"
+    return (f"<{path}> has joint influences but no usable skel:skeleton, or invalid "
+            "interpolation / elementSize")
+
+
 def _no_body_message(stage, garment, root):
-    hints = []
-    for prim in Usd.PrimRange(stage.GetPrimAtPath(root.path), _predicate()):
-        if not prim.HasAPI(UsdSkel.BindingAPI):
-            continue
-        for target in UsdSkel.BindingAPI(prim).GetSkeletonRel().GetTargets():
-            skel = stage.GetPrimAtPath(target)
-            if not skel or not skel.IsA(UsdSkel.Skeleton):
-                hints.append(f"<{prim.GetPath()}> skel:skeleton targets <{target}>, "
-                             "which is not a Skeleton")
+    hints = [_broken_reason(stage, p) for p in root.broken]
     hint = ("; " + "; ".join(hints)) if hints else (
         ": no Mesh with SkelBindingAPI, skel:skeleton and vertex joint influences")
     return prim_message(garment, f"no skinned body found under <{root.path}>{hint}")
 
 
-def _common_depth(a, b):
-    pa, pb = Sdf.Path(a).GetPrefixes(), Sdf.Path(b).GetPrefixes()
-    return sum(1 for x, y in zip(pa, pb) if x == y)
+def _closeness(garment, body):
+    """Sort key: deeper common ancestor first, then fewer namespace steps apart."""
+    pa, pb = Sdf.Path(garment).GetPrefixes(), Sdf.Path(body).GetPrefixes()
+    common = sum(1 for x, y in zip(pa, pb) if x == y)
+    return (-common, len(pa) + len(pb) - 2 * common)
 
 
 def _choose_skeleton(stage, garment, root):
@@ -253,9 +280,8 @@ def _choose_skeleton(stage, garment, root):
     inherited = UsdSkel.BindingAPI(stage.GetPrimAtPath(garment)).GetInheritedSkeleton()
     if inherited and str(inherited.GetPath()) in root.bodies:
         return str(inherited.GetPath())
-    depth = {s: max(_common_depth(garment, b) for b in root.bodies[s]) for s in skeletons}
-    best = max(depth.values())
-    choice = next(s for s in skeletons if depth[s] == best)
+    key = {s: min(_closeness(garment, b) for b in root.bodies[s]) for s in skeletons}
+    choice = min(skeletons, key=lambda s: (key[s], s))
     logger.info("%s", prim_message(garment, f"several skeletons under <{root.path}>; chose <{choice}>"))
     return choice
 
