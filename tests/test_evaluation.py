@@ -1,0 +1,129 @@
+"""Evaluation metrics and baselines, on cases with known answers."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from usd_skin_transfer import evaluation as ev
+from usd_skin_transfer.poses import Pose, rotation_about
+
+
+def tube(n_around=16, n_along=21, radius=0.1, length=2.0):
+    """Closed-ish cylinder along +Y: points (n,3), faces (m,3), outward orientation."""
+    t = np.linspace(0, 2 * np.pi, n_around, endpoint=False)
+    y = np.linspace(0, length, n_along)
+    P = np.array([(radius * np.cos(a), h, radius * np.sin(a)) for h in y for a in t])
+    F = []
+    for i in range(n_along - 1):
+        for j in range(n_around):
+            a, b = i * n_around + j, i * n_around + (j + 1) % n_around
+            c, d = a + n_around, b + n_around
+            F += [(a, c, b), (b, c, d)]
+    return P, np.array(F)
+
+
+def bent_limb():
+    """A two-joint limb: body points/faces, smooth weights (n,2), one 60° bend pose."""
+    P, F = tube()
+    s = np.clip((P[:, 1] - 0.8) / 0.4, 0.0, 1.0)          # blend across the "knee" at y=1
+    W = np.stack([1 - s, s], axis=1)
+    bend = np.stack([np.eye(4), rotation_about((0, 0, 1), 60.0, np.array([0.0, 1.0, 0.0]))])
+    return P, F, W, [Pose("bend", bend)]
+
+
+def vertex_normals(P, F):
+    N = np.zeros_like(P)
+    fn = np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
+    for c in range(3):
+        np.add.at(N, F[:, c], fn)
+    return N / np.linalg.norm(N, axis=1, keepdims=True)
+
+
+def test_lbs_matches_a_hand_computation():
+    p = np.array([[1.0, 2.0, 3.0]])
+    X = np.tile(np.eye(4), (2, 1, 1))
+    X[0, 3, :3] = (10.0, 0.0, 0.0)                          # translate +10 x
+    X[1, :3, :3] = [[0, 1, 0], [-1, 0, 0], [0, 0, 1]]       # row-vector: (x,y,z) -> (-y, x, z)
+    w = np.array([[0.25, 0.75]])
+    expected = 0.25 * np.array([11.0, 2.0, 3.0]) + 0.75 * np.array([-2.0, 1.0, 3.0])
+    assert np.allclose(ev.lbs(p, w, X), expected)
+    assert np.allclose(ev.lbs(p, sp.csr_matrix(w), X), expected)
+
+
+def test_lbs_dense_and_sparse_agree():
+    P, F, W, poses = bent_limb()
+    X = poses[0].skinning_transforms
+    assert np.allclose(ev.lbs(P, W, X), ev.lbs(P, sp.csr_matrix(W), X))
+
+
+def test_rigid_garment_has_zero_stretch_and_bad_follow():
+    P, F, W, poses = bent_limb()
+    G = P * np.array([1.02, 1.0, 1.02])                     # 2 mm outside the body
+    rigid = np.zeros_like(W)
+    rigid[:, 0] = 1.0
+    D = ev.matching_distance(G)
+    s = ev.stretch(G, F, rigid, poses)
+    assert s["p99"] == 0.0 and s["p999"] == 0.0
+    assert ev.follow(G, rigid, P, F, W, poses, D) > 0.05
+
+
+def test_offset_body_with_body_weights_scores_like_the_body():
+    P, F, W, poses = bent_limb()
+    G = P + 0.001 * vertex_normals(P, F)
+    body, garment = ev.stretch(P, F, W, poses), ev.stretch(G, F, W, poses)
+    assert body["p99"] > 0.01                               # the bend does stretch the body
+    assert garment["p99"] == pytest.approx(body["p99"], rel=0.05)
+    assert garment["p999"] == pytest.approx(body["p999"], rel=0.05)
+    assert ev.follow(G, W, P, F, W, poses, ev.matching_distance(G)) < 1e-3
+
+
+def test_stretch_shapes_and_per_edge():
+    P, F, W, poses = bent_limb()
+    s = ev.stretch(P, F, W, poses)
+    E = len(s["edges"])
+    assert s["per_pose"].shape == (1, E) and s["per_edge"].shape == (E,)
+    assert s["face_edges"].shape == F.shape and s["face_edges"].max() == E - 1
+
+
+def test_weight_error():
+    W = np.array([[1.0, 0.0, 0.0], [0.5, 0.5, 0.0]])
+    assert ev.weight_error(W, W)["mean_l1_half"] == 0.0
+    T = np.array([[0.0, 1.0, 0.0], [0.5, 0.0, 0.5]])
+    unused = np.array([False, False, True])
+    e = ev.weight_error(W, T, unused)
+    assert e["mean_l1_half"] == pytest.approx((1.0 + 0.5) / 2)
+    assert e["mean_l1_half_reliable"] == pytest.approx(1.0)   # row 2 has 50 % on an unused joint
+    assert ev.unused_joints(sp.csr_matrix(W)).tolist() == [False, False, True]
+
+
+def test_closest_point_weights_copy_the_body():
+    P, F, W, _ = bent_limb()
+    G = P + 0.001 * vertex_normals(P, F)
+    assert np.allclose(ev.closest_point_weights(G, P, F, sp.csr_matrix(W)), W, atol=1e-6)
+
+
+def test_plain_method_on_a_partly_matched_garment():
+    P, F, W, _ = bent_limb()
+    G = P + 0.001 * vertex_normals(P, F)
+    far = (G[:, 1] > 0.9) & (G[:, 1] < 1.1)
+    G[far] *= np.array([3.0, 1.0, 3.0])                    # a bulge that cannot match
+    weights, info = ev.plain_method_weights(G, F, P, F, W)
+    assert info["failure"] is None and not info["matched"][far].any()
+    assert np.allclose(weights.sum(axis=1), 1.0)
+    assert weights[far, 1].min() > 0.05 and weights[far, 0].min() > 0.05   # inpainted blend
+
+
+def test_plain_method_reports_failure_instead_of_crashing():
+    P, F, W, _ = bent_limb()
+    G = P * np.array([5.0, 1.0, 5.0])                      # nothing matches at all
+    weights, info = ev.plain_method_weights(G, F, P, F, W)
+    assert weights is None and info["failure"]
+
+
+def test_garment_quality_bundles_all_metrics():
+    P, F, W, poses = bent_limb()
+    q = ev.garment_quality(P, F, W, P, F, W, poses, truth=W)
+    assert q["error"] == 0.0 and q["error_reliable"] == 0.0
+    assert q["stretch_p99"] > 0 and q["follow"] == pytest.approx(0.0, abs=1e-9)
+    failed = ev.garment_quality(P, F, None, P, F, W, poses)
+    assert np.isnan(failed["stretch_p99"]) and failed["stretch"] is None

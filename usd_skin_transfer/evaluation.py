@@ -1,0 +1,371 @@
+"""Quality metrics for transferred weights, and the two baselines they are compared with.
+
+Metrics (all computed by deforming with linear blend skinning in test poses):
+
+* **stretch** — ``|log(posed edge length / rest length)|`` over every garment
+  edge, pooled over poses; p99 says "how stretched", p99.9 says "tearing";
+* **follow** — for garment points near the body, how much their distance to
+  the body surface point they sat on changes when posed (p95, relative to the
+  garment's size): a rigidly weighted garment stretches nothing but leaves
+  the body;
+* **weight error** — half the L1 distance to the author's weights, per vertex.
+
+Baselines: :func:`closest_point_weights` (copy the body's weights at the
+closest surface point) and :func:`plain_method_weights` (the paper's method
+with its sample's defaults, no fallbacks, via :mod:`usd_skin_transfer.reference`).
+"""
+
+import logging
+
+import igl
+import numpy as np
+import scipy.sparse as sp
+
+log = logging.getLogger(__name__)
+
+#: Fraction of the garment's bbox diagonal used as matching distance D.
+DISTANCE_RATIO = 0.05
+#: Truth rows putting at least this much on joints the body never uses are unreliable.
+UNRELIABLE_MASS = 0.05
+
+
+def _homogeneous(points):
+    """(n,3) -> (n,4) with a trailing column of ones."""
+    P = np.asarray(points, dtype=np.float64)
+    return np.hstack([P, np.ones((len(P), 1))])
+
+
+def lbs(points, weights, skinning_transforms):
+    """Linear blend skinning with row vectors, as UsdSkel does it (no renormalising).
+
+    Parameters
+    ----------
+    points : (n, 3) float array
+        Rest points in skeleton space.
+    weights : (n, J) float array or scipy sparse matrix
+        Skin weights in skeleton joint order.
+    skinning_transforms : (J, 4, 4) float array
+        ``inv(bind_j) · posed_j`` per joint, row-vector convention.
+
+    Returns
+    -------
+    (n, 3) float64 array
+        ``p'_i = Σ_j w_ij · ([p_i, 1] · X_j)[:3]``.
+    """
+    W = sp.coo_matrix(weights)
+    X = np.asarray(skinning_transforms, dtype=np.float64)
+    rows, cols, vals = W.row, W.col, W.data
+    Ph = _homogeneous(points)
+    moved = np.einsum("ni,nik->nk", Ph[rows], X[cols][:, :, :3])
+    out = np.zeros((len(Ph), 3))
+    np.add.at(out, rows, vals[:, None] * moved)
+    return out
+
+
+def mesh_edges(faces):
+    """Unique undirected edges of a triangle mesh.
+
+    Parameters
+    ----------
+    faces : (m, 3) int array
+
+    Returns
+    -------
+    edges : (E, 2) int64 array
+        Sorted vertex pairs.
+    face_edges : (m, 3) int64 array
+        Index into ``edges`` of the edges (v0 v1, v1 v2, v2 v0) of each face.
+    """
+    F = np.asarray(faces, dtype=np.int64)
+    half = np.sort(np.stack([F, np.roll(F, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
+    edges, inverse = np.unique(half, axis=0, return_inverse=True)
+    return edges, inverse.reshape(-1, 3)
+
+
+def stretch(points, faces, weights, poses):
+    """Edge stretch of a skinned mesh over a set of poses.
+
+    Parameters
+    ----------
+    points : (n, 3) float array
+    faces : (m, 3) int array
+    weights : (n, J) float array or scipy sparse
+    poses : sequence of Pose
+        Objects with ``skinning_transforms`` (J, 4, 4).
+
+    Returns
+    -------
+    dict
+        ``p99``, ``p999`` (floats, pooled over all poses and edges),
+        ``per_edge`` (E,) maximum over poses, ``per_pose`` (P, E),
+        ``edges`` (E, 2), ``face_edges`` (m, 3); degenerate rest edges score 0.
+        Values are NaN when the weights produce non-finite points.
+    """
+    edges, face_edges = mesh_edges(faces)
+    P = np.asarray(points, dtype=np.float64)
+    rest = np.linalg.norm(P[edges[:, 0]] - P[edges[:, 1]], axis=1)
+    ok = rest > 1e-9 * max(np.ptp(P, axis=0).max(), 1e-300)
+    per_pose = np.zeros((len(poses), len(edges)))
+    for k, pose in enumerate(poses):
+        Q = lbs(P, weights, pose.skinning_transforms)
+        posed = np.linalg.norm(Q[edges[:, 0]] - Q[edges[:, 1]], axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            per_pose[k, ok] = np.abs(np.log(posed[ok] / rest[ok]))
+    pooled = per_pose[:, ok].ravel()
+    p99, p999 = _percentiles(pooled, (99.0, 99.9))
+    return {"p99": p99, "p999": p999, "per_edge": per_pose.max(axis=0) if len(poses) else
+            np.zeros(len(edges)), "per_pose": per_pose, "edges": edges, "face_edges": face_edges}
+
+
+def _percentiles(values, qs):
+    """Percentiles of ``values``; NaN for all if any value is non-finite or there are none."""
+    if len(values) == 0 or not np.all(np.isfinite(values)):
+        return tuple(float("nan") for _ in qs)
+    return tuple(float(v) for v in np.percentile(values, qs))
+
+
+def _as_mesh(points, faces):
+    """Contiguous float64 / int64 copies for igl."""
+    return (np.ascontiguousarray(points, dtype=np.float64),
+            np.ascontiguousarray(faces, dtype=np.int64))
+
+
+def closest_points(query, body_points, body_faces):
+    """Closest body surface point of every query point.
+
+    Parameters
+    ----------
+    query : (n, 3) float array
+    body_points : (nb, 3) float array
+    body_faces : (mb, 3) int array
+
+    Returns
+    -------
+    distance : (n,) float64 array
+    triangle : (n,) int64 array
+        Body face index.
+    bary : (n, 3) float64 array
+        Barycentric coordinates in that face.
+    """
+    V, F = _as_mesh(body_points, body_faces)
+    Q = np.ascontiguousarray(query, dtype=np.float64)
+    sqrD, tri, C = igl.point_mesh_squared_distance(Q, V, F)
+    tri = np.asarray(tri, dtype=np.int64)
+    T = F[tri]
+    bary = igl.barycentric_coordinates(np.ascontiguousarray(C), V[T[:, 0]], V[T[:, 1]], V[T[:, 2]])
+    return np.sqrt(np.maximum(sqrD, 0.0)), tri, np.asarray(bary).reshape(-1, 3)
+
+
+def _interpolate(values, faces, triangle, bary):
+    """Barycentric interpolation of per-vertex rows at surface points; (n, k) dense."""
+    F = np.asarray(faces, dtype=np.int64)[triangle]
+    out = 0.0
+    for c in range(3):
+        rows = values[F[:, c]]
+        rows = rows.toarray() if sp.issparse(rows) else np.asarray(rows, dtype=np.float64)
+        out = out + bary[:, c:c + 1] * rows
+    return out
+
+
+def follow(garment_points, garment_weights, body_points, body_faces, body_weights, poses, D):
+    """How well garment points near the body keep their distance to it when posed.
+
+    Parameters
+    ----------
+    garment_points : (n, 3) float array
+    garment_weights : (n, J) float array or scipy sparse
+    body_points : (nb, 3) float array
+    body_faces : (mb, 3) int array
+    body_weights : (nb, J) float array or scipy sparse
+    poses : sequence of Pose
+    D : float
+        Matching distance; points within ``D / 2`` of the body at rest count.
+
+    Returns
+    -------
+    float
+        95th percentile (over near points and poses) of ``| |g' − b'| − |g − b| |``
+        divided by the garment's largest bounding-box side, where ``b`` is the
+        closest body surface point at rest and ``b'`` the same triangle and
+        barycentrics on the posed body.  NaN when no point is near or values
+        are non-finite.
+    """
+    G = np.asarray(garment_points, dtype=np.float64)
+    dist, tri, bary = closest_points(G, body_points, body_faces)
+    near = dist <= 0.5 * D
+    if not near.any() or not poses:
+        return float("nan")
+    Wg = garment_weights[near] if sp.issparse(garment_weights) else np.asarray(garment_weights)[near]
+    tri, bary, rest = tri[near], bary[near], dist[near]
+    changes = []
+    for pose in poses:
+        g = lbs(G[near], Wg, pose.skinning_transforms)
+        body = lbs(body_points, body_weights, pose.skinning_transforms)
+        b = _interpolate(body, body_faces, tri, bary)
+        changes.append(np.abs(np.linalg.norm(g - b, axis=1) - rest))
+    (p95,) = _percentiles(np.concatenate(changes), (95.0,))
+    return p95 / float(np.ptp(G, axis=0).max())
+
+
+def unused_joints(body_weights):
+    """Joints that carry no weight anywhere on the body.
+
+    Parameters
+    ----------
+    body_weights : (nb, J) float array or scipy sparse
+
+    Returns
+    -------
+    (J,) bool array
+    """
+    totals = np.asarray(abs(body_weights).sum(axis=0)).ravel()
+    return totals <= 0.0
+
+
+def weight_error(W, W_truth, unused_joints_mask=None):
+    """Per-vertex half-L1 distance to the author's weights.
+
+    Parameters
+    ----------
+    W : (n, J) float array or scipy sparse
+        Weights to judge.
+    W_truth : (n, J) float array or scipy sparse
+        The author's weights, same joint order.
+    unused_joints_mask : (J,) bool array, optional
+        Joints the body never uses (see :func:`unused_joints`).
+
+    Returns
+    -------
+    dict
+        ``mean_l1_half`` (0 = identical, 1 = disjoint) over all points and
+        ``mean_l1_half_reliable`` over points whose truth puts less than 5 %
+        on unused joints (NaN when there are none); ``per_vertex`` (n,).
+    """
+    A = W.toarray() if sp.issparse(W) else np.asarray(W, dtype=np.float64)
+    T = W_truth.toarray() if sp.issparse(W_truth) else np.asarray(W_truth, dtype=np.float64)
+    per_vertex = 0.5 * np.abs(A - T).sum(axis=1)
+    reliable = np.ones(len(T), dtype=bool)
+    if unused_joints_mask is not None:
+        reliable = T[:, np.asarray(unused_joints_mask, dtype=bool)].sum(axis=1) < UNRELIABLE_MASS
+    mean_reliable = float(per_vertex[reliable].mean()) if reliable.any() else float("nan")
+    return {"mean_l1_half": float(per_vertex.mean()) if len(T) else float("nan"),
+            "mean_l1_half_reliable": mean_reliable, "per_vertex": per_vertex}
+
+
+def matching_distance(garment_points, ratio=DISTANCE_RATIO):
+    """Matching distance D = ``ratio`` × the garment's bounding-box diagonal.
+
+    Parameters
+    ----------
+    garment_points : (n, 3) float array
+    ratio : float
+
+    Returns
+    -------
+    float
+    """
+    G = np.asarray(garment_points, dtype=np.float64)
+    return ratio * float(np.linalg.norm(np.ptp(G, axis=0)))
+
+
+def garment_quality(garment_points, garment_faces, weights, body_points, body_faces,
+                    body_weights, poses, truth=None, D=None):
+    """All metrics of one garment's weights.
+
+    Parameters
+    ----------
+    garment_points : (n, 3) float array
+    garment_faces : (m, 3) int array
+    weights : (n, J) float array or scipy sparse, or None
+        None (a failed method) gives NaN everywhere.
+    body_points : (nb, 3) float array
+    body_faces : (mb, 3) int array
+    body_weights : (nb, J) float array or scipy sparse
+    poses : sequence of Pose
+    truth : (n, J) float array, optional
+        The author's weights.
+    D : float, optional
+        Matching distance; default :func:`matching_distance`.
+
+    Returns
+    -------
+    dict
+        ``stretch_p99``, ``stretch_p999``, ``follow``, ``error``,
+        ``error_reliable`` (floats, NaN when unavailable) and ``stretch``
+        (the full :func:`stretch` dict, or None).
+    """
+    nan = float("nan")
+    out = {"stretch_p99": nan, "stretch_p999": nan, "follow": nan, "error": nan,
+           "error_reliable": nan, "stretch": None}
+    if weights is None:
+        return out
+    D = matching_distance(garment_points) if D is None else D
+    s = stretch(garment_points, garment_faces, weights, poses)
+    out.update(stretch_p99=s["p99"], stretch_p999=s["p999"], stretch=s,
+               follow=follow(garment_points, weights, body_points, body_faces, body_weights, poses, D))
+    if truth is not None:
+        e = weight_error(weights, truth, unused_joints(body_weights))
+        out.update(error=e["mean_l1_half"], error_reliable=e["mean_l1_half_reliable"])
+    return out
+
+
+def closest_point_weights(garment_points, body_points, body_faces, body_weights):
+    """Baseline: copy the body's weights at the closest body surface point.
+
+    Parameters
+    ----------
+    garment_points : (n, 3) float array
+    body_points : (nb, 3) float array
+    body_faces : (mb, 3) int array
+    body_weights : (nb, J) float array or scipy sparse
+
+    Returns
+    -------
+    (n, J) float64 array
+        Barycentric blend of the closest triangle's vertex weights.
+    """
+    _, tri, bary = closest_points(garment_points, body_points, body_faces)
+    return _interpolate(body_weights, body_faces, tri, bary)
+
+
+def plain_method_weights(garment_points, garment_faces, body_points, body_faces, body_weights):
+    """Baseline: the paper's plain method with its sample's defaults, no fallbacks.
+
+    Closest point matched within 0.05 × bbox diagonal and 30°, inpainting with
+    ``Q = −L + L M⁻¹ L`` (``L = 2 cotmatrix``, Voronoi mass), 10 smoothing
+    sweeps (α 0.2); see :mod:`usd_skin_transfer.reference`.
+
+    Parameters
+    ----------
+    garment_points : (n, 3) float array
+    garment_faces : (m, 3) int array
+    body_points : (nb, 3) float array
+    body_faces : (mb, 3) int array
+    body_weights : (nb, J) float array or scipy sparse
+
+    Returns
+    -------
+    weights : (n, J) float64 array or None
+        None when the method failed or produced non-finite weights (e.g. a
+        garment island with no matched vertex).
+    info : dict
+        ``matched`` (n,) bool array or None, ``failure`` str or None.
+    """
+    from . import reference
+
+    try:
+        W, matched = reference.reference_transfer(body_points, body_faces, body_weights,
+                                                  garment_points, garment_faces)
+    except Exception as exc:  # noqa: BLE001 - a baseline failing is a result, not an error
+        log.info("plain method failed: %s", exc)
+        return None, {"matched": None, "failure": f"{type(exc).__name__}: {exc}"}
+    W = np.asarray(W, dtype=np.float64)
+    if not np.all(np.isfinite(W)):
+        bad = int((~np.isfinite(W)).any(axis=1).sum())
+        return None, {"matched": matched, "failure": f"non-finite weights on {bad} vertices"}
+    return W, {"matched": matched, "failure": None}
+
+
+__all__ = ["lbs", "mesh_edges", "stretch", "follow", "closest_points", "unused_joints",
+           "weight_error", "matching_distance", "garment_quality", "closest_point_weights",
+           "plain_method_weights"]
