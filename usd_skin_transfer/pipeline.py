@@ -100,11 +100,19 @@ def transfer_stage(stage, output=None, *, settings=None, garments=None, bodies=N
         if not dry_run:
             result.written = _write(usd_stage, jobs, overlay, output)
     except SkinTransferError as exc:
+        _mark_unwritten(result, exc)
         exc.report = result
         _write_reports(result, report, report_dir)
         raise
     _write_reports(result, report, report_dir)
     return result
+
+
+def _mark_unwritten(result, exc):
+    """After a failure nothing is saved: no garment may still read ``bound``."""
+    for garment in result.garments:
+        if garment.status == "bound":
+            garment.status, garment.reason = "failed", f"not written: {exc}"
 
 
 def _open(stage_path, output):
@@ -132,7 +140,8 @@ def _compute(stage, plans, result, options):
                 job = _garment(stage, plan, garment, skeleton, surfaces, options)
             except SkinTransferError as exc:
                 failures.append(exc)
-                result.garments.append(GarmentReport(garment.path, "failed", reason=str(exc),
+                reason = str(exc).removeprefix(f"<{garment.path}>: ")
+                result.garments.append(GarmentReport(garment.path, "failed", reason=reason,
                                                      skeleton=plan.skeleton))
                 continue
             result.garments.append(job.report if isinstance(job, _Job) else job)
@@ -285,7 +294,8 @@ def _open_layer(path):
     try:
         layer = Sdf.Layer.FindOrOpen(path)
     except Tf.ErrorException as exc:
-        raise InputError(f"{path}: not a readable USD file ({_first_line(exc)})") from None
+        log.debug("cannot open %s: %s", path, exc)
+        raise InputError(f"{path}: not a USD file, or it cannot be parsed") from None
     if layer is None:
         raise InputError(f"{path}: not a readable USD file")
     return layer

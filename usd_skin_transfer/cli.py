@@ -1,0 +1,210 @@
+"""``usdskintransfer``: command-line front door over :func:`transfer_stage`.
+
+Exit status: 0 when every garment is bound or left alone on purpose, 1 on an
+error (one ``usdskintransfer: error: ...`` line on stderr), 2 on a usage error.
+"""
+
+import argparse
+import logging
+import sys
+
+from . import __version__
+from .errors import SettingsError, SkinTransferError
+from .settings import DEFAULT_SETTINGS, ISLAND_POLICIES, PRUNE_MODES, SOLVERS
+
+PROG = "usdskintransfer"
+log = logging.getLogger(__name__)
+
+# (flag, TransferSettings field, argparse keyword arguments); one per field.
+_SETTING_FLAGS = (
+    ("--max-distance-ratio", "max_distance_ratio", dict(type=float, metavar="R",
+     help="matching distance as a fraction of the garment's bbox diagonal")),
+    ("--max-angle", "max_angle", dict(type=float, metavar="DEG",
+     help="largest garment/body normal angle for a match, degrees")),
+    ("--allow-flipped-normals", "allow_flipped_normals", dict(action=argparse.BooleanOptionalAction,
+     help="also match normals pointing the opposite way")),
+    ("--smooth-steps", "smooth_steps", dict(type=int, metavar="N", help="smoothing sweeps")),
+    ("--smooth-strength", "smooth_strength", dict(type=float, metavar="S",
+     help="blend factor of one smoothing sweep, 0..1")),
+    ("--max-influences", "max_influences", dict(type=int, metavar="K",
+     help="influences per point; 0 = the body's maximum")),
+    ("--prune", "prune", dict(choices=PRUNE_MODES, help="how influences are cut to K")),
+    ("--dirichlet-weight", "dirichlet_weight", dict(type=float, metavar="W",
+     help="weight of the Dirichlet term in the inpainting energy")),
+    ("--island-policy", "island_policy", dict(choices=ISLAND_POLICIES,
+     help="fallback for garment pieces with no matched point")),
+    ("--solver", "solver", dict(choices=SOLVERS, help="sparse Cholesky backend")),
+)
+
+
+def _transfer_parser():
+    parser = argparse.ArgumentParser(
+        prog=PROG, description="Bind garments to their body's UsdSkel skeleton with weights "
+        "transferred from the body. Subcommand: 'apply-api STAGE PRIM...'.")
+    parser.add_argument("stage", help="stage file (.usda/.usdc/.usd/.usdz)")
+    parser.add_argument("-o", "--output", metavar="OUT",
+                        help="write an overlay layer sublayering STAGE instead of editing in place")
+    parser.add_argument("--dry-run", action="store_true", help="compute and report, write nothing")
+    parser.add_argument("--garment", action="append", metavar="PATH", help="only this garment (repeatable)")
+    parser.add_argument("--body", action="append", metavar="PATH", help="only this body mesh (repeatable)")
+    parser.add_argument("--on-existing", choices=("skip", "overwrite", "error"), default="skip",
+                        help="garments already bound: skip (default), overwrite, or fail")
+    parser.add_argument("--overwrite", dest="on_existing", action="store_const", const="overwrite",
+                        help="alias for --on-existing overwrite")
+    parser.add_argument("--report", metavar="FILE", help="write a JSON report")
+    parser.add_argument("--report-dir", metavar="DIR", help="write report.json (and pictures) here")
+    parser.add_argument("--quality", action="store_true", help="compute quality metrics into the report")
+    _common_flags(parser)
+    settings = parser.add_argument_group("transfer settings (override defaults, below schema values)")
+    for flag, field, kwargs in _SETTING_FLAGS:
+        settings.add_argument(flag, dest=field, default=None, **kwargs)
+    return parser
+
+
+def _apply_api_parser():
+    parser = argparse.ArgumentParser(
+        prog=f"{PROG} apply-api", description="Apply SkinTransferAPI to prims and author settings; "
+        "saves the stage's root layer.")
+    parser.add_argument("stage", help="stage file")
+    parser.add_argument("prims", nargs="+", metavar="PRIM", help="prim paths")
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                        help="schema property value, e.g. maxAngle=45 (repeatable)")
+    _common_flags(parser)
+    return parser
+
+
+def _common_flags(parser):
+    parser.add_argument("--quiet", action="store_true", help="only errors on stderr")
+    parser.add_argument("--debug", action="store_true", help="debug logging and tracebacks")
+    parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
+
+
+def _overrides(parser, args):
+    """Settings given on the command line, validated now so bad values are usage errors."""
+    given = {field: getattr(args, field) for _, field, _ in _SETTING_FLAGS
+             if getattr(args, field) is not None}
+    try:
+        DEFAULT_SETTINGS.replace(**given)
+    except SettingsError as exc:
+        parser.error(str(exc))
+    return given
+
+
+def _values(parser, pairs):
+    values = {}
+    for pair in pairs:
+        name, sep, value = pair.partition("=")
+        if not sep or not name:
+            parser.error(f"--set expects NAME=VALUE, got {pair!r}")
+        values[name.strip()] = value
+    return values
+
+
+class _ProgressHandler(logging.Handler):
+    """Renders records carrying ``progress=(i, n)`` as one rewritten stderr line."""
+
+    def __init__(self, stream):
+        super().__init__(logging.INFO)
+        self.stream = stream
+        self.addFilter(lambda record: hasattr(record, "progress"))
+
+    def emit(self, record):
+        i, n = record.progress
+        self.stream.write(f"\r\033[K[{i}/{n}] {record.getMessage()}")
+        self.stream.flush()
+
+    def clear(self):
+        self.stream.write("\r\033[K")
+        self.stream.flush()
+
+
+def _configure_logging(args):
+    level = logging.DEBUG if args.debug else logging.ERROR if args.quiet else logging.WARNING
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter(f"{PROG}: %(levelname)s: %(message)s"))
+    handler.addFilter(lambda record: not hasattr(record, "progress") or args.debug)
+    package = logging.getLogger(__package__)
+    package.handlers[:] = [handler]
+    package.setLevel(logging.DEBUG if args.debug else logging.INFO)
+    handler.setLevel(level)
+    package.propagate = False
+    progress = None
+    if not args.quiet and not args.debug and sys.stderr.isatty():
+        progress = _ProgressHandler(sys.stderr)
+        package.addHandler(progress)
+    return progress
+
+
+def _fail(exc, args):
+    if args.debug:
+        log.exception("failed")
+    print(f"{PROG}: error: {exc}", file=sys.stderr)
+    return 1
+
+
+def _run_transfer(args, overrides, progress):
+    from .pipeline import transfer_stage
+    from .report import summary_line
+
+    report = None
+    try:
+        report = transfer_stage(args.stage, args.output, garments=args.garment, bodies=args.body,
+                                on_existing=args.on_existing, dry_run=args.dry_run,
+                                report=args.report, report_dir=args.report_dir,
+                                quality=args.quality, cli_overrides=overrides)
+    except SkinTransferError as exc:
+        # One line on failure; per-garment details are in the JSON report.
+        if progress is not None:
+            progress.clear()
+        return _fail(exc, args)
+    _summaries(report, args, progress, summary_line)
+    return 0 if report.ok else 1
+
+
+def _summaries(report, args, progress, summary_line):
+    if progress is not None:
+        progress.clear()
+    if report is None or args.quiet:
+        return
+    for garment in report.garments:
+        print(f"{PROG}: {summary_line(garment)}", file=sys.stderr)
+    if not report.garments:
+        print(f"{PROG}: no garments found", file=sys.stderr)
+
+
+def _run_apply_api(args, values):
+    from . import schema
+
+    try:
+        saved = schema.apply_api_to_file(args.stage, args.prims, values)
+    except SkinTransferError as exc:
+        return _fail(exc, args)
+    if not args.quiet:
+        print(f"{PROG}: applied SkinTransferAPI to {len(args.prims)} prim(s); "
+              f"{'saved' if saved else 'unchanged'} {args.stage}", file=sys.stderr)
+    return 0
+
+
+def main(argv=None):
+    """Run the command line; returns the exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    apply_api = bool(argv) and argv[0] == "apply-api"
+    parser = _apply_api_parser() if apply_api else _transfer_parser()
+    try:
+        args = parser.parse_args(argv[1:] if apply_api else argv)
+        extra = _values(parser, args.set) if apply_api else _overrides(parser, args)
+    except SystemExit as exc:  # argparse: usage error (2) or --help/--version (0)
+        return exc.code if isinstance(exc.code, int) else 2
+    progress = _configure_logging(args)
+    try:
+        return _run_apply_api(args, extra) if apply_api else _run_transfer(args, extra, progress)
+    except Exception as exc:  # noqa: BLE001 - the CLI promises one line, not a traceback
+        if args.debug:
+            raise
+        print(f"{PROG}: error: internal error: {type(exc).__name__}: {exc} (rerun with --debug)",
+              file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
