@@ -138,6 +138,25 @@ def box(center, size):
     return c + corners * h, np.full(6, 4, np.int64), faces.ravel()
 
 
+def reverse_polygons(face_counts, face_indices):
+    """Reverse the winding of every polygon, keeping its first vertex.
+
+    Parameters
+    ----------
+    face_counts : (f,) int
+    face_indices : (sum(face_counts),) int
+
+    Returns
+    -------
+    face_indices : (sum(face_counts),) int64, ``(v0, v1, ..., vk)`` → ``(v0, vk, ..., v1)``
+    """
+    counts = np.asarray(face_counts, np.int64)
+    idx = np.asarray(face_indices, np.int64)
+    starts = np.repeat(np.cumsum(counts) - counts, counts)
+    pos = np.arange(idx.size) - starts
+    return idx[starts + np.where(pos == 0, 0, np.repeat(counts, counts) - pos)]
+
+
 def smooth_weights(points, joint_positions=JOINT_POSITIONS, k=4, sigma=0.12):
     """Gaussian-falloff skin weights, top ``k`` joints per point, rows sum to 1.
 
@@ -251,7 +270,9 @@ def add_garment(stage, path, points, face_counts, face_indices, xform=None, *,
     points : (n, 3) array_like
         Without ``skeleton``: mesh-local points as authored. With ``skeleton``
         (a Skeleton prim path): skeleton-space rest points; the local points are
-        derived so the garment lines up with the body in world space.
+        derived so the garment lines up with the body in world space (and the
+        polygons reversed under a mirroring transform, so the local mesh keeps
+        its winding).
     face_counts, face_indices : array_like of int
     xform : Gf.Matrix4d, (4, 4) or (3,), optional
         The garment's own local transform.
@@ -270,6 +291,10 @@ def add_garment(stage, path, points, face_counts, face_indices, xform=None, *,
                     * mesh.ComputeLocalToWorldTransform(t).GetInverse())
         mesh.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(
             transform(points, to_local).astype(np.float32)))
+        if np.linalg.det(np.asarray(to_local)[:3, :3]) < 0:
+            # keep the local mesh outward-wound under a mirroring transform
+            mesh.GetFaceVertexIndicesAttr().Set(Vt.IntArray.FromNumpy(
+                reverse_polygons(face_counts, face_indices).astype(np.int32)))
     return mesh
 
 
@@ -376,7 +401,10 @@ def _add_body(stage, path, skeleton, points, counts, indices, *, subset, geom_bi
     authored = points
     if geom_bind is not None:
         # Author points so that p_authored @ G == skeleton-space points.
-        authored = transform(points, np.linalg.inv(np.asarray(_gf(geom_bind))))
+        g_inv = np.linalg.inv(np.asarray(_gf(geom_bind)))
+        authored = transform(points, g_inv)
+        if np.linalg.det(g_inv[:3, :3]) < 0:
+            indices = reverse_polygons(counts, indices)   # stay outward-wound locally
     add_mesh(stage, path, authored, counts, indices)
     bind_mesh(stage, path, skeleton, ji, jw, joints=joints, geom_bind=geom_bind)
 
@@ -403,7 +431,8 @@ def make_character(stage_or_path=None, *, root="/Char", body_joints_subset=False
         Author ``skel:joints`` on the body as a reordered subset of the skeleton.
     body_geom_bind : Gf.Matrix4d, (4, 4) or None
         Body geomBindTransform; authored points are pre-multiplied by its
-        inverse, so skeleton-space body points never change.
+        inverse (polygons reversed if it mirrors), so skeleton-space body
+        points never change.
     garments : sequence of str, or mapping name -> xform (or None)
         Garments to add; a mapping gives each garment its own local transform.
     skeleton_offset : (3,) translation, (4, 4) or Gf.Matrix4d, optional

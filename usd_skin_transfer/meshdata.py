@@ -194,13 +194,24 @@ def _oriented(triangles, prim, matrix):
 # body
 
 
+def _size_mismatch(prim, n_points, k, t):
+    """Explain why UsdSkel could not read the influences (it only says None)."""
+    sizes = []
+    for name in ("jointIndices", "jointWeights"):
+        attr = prim.GetAttribute(f"primvars:skel:{name}")
+        value = attr.Get(t) if attr else None
+        sizes.append(f"{name} has {0 if value is None else len(value)} values")
+    return (f"primvars:skel:{sizes[0]}, {sizes[1]}; expected {n_points * k} each "
+            f"({n_points} points x {k} influences)")
+
+
 def _influences(query, path, n_points, t):
     """Raw prim-local joint indices / weights as (n, k) arrays, sizes checked."""
+    k = query.GetNumInfluencesPerComponent()
     raw = query.ComputeJointInfluences(t)
     if raw is None:
-        raise BindingError(prim_message(path, "jointIndices / jointWeights cannot be read"))
+        raise BindingError(prim_message(path, _size_mismatch(query.GetPrim(), n_points, k, t)))
     ji, jw = np.array(raw[0], dtype=np.int64), np.array(raw[1], dtype=np.float64)
-    k = query.GetNumInfluencesPerComponent()
     expected = k if query.IsRigidlyDeformed() else n_points * k
     for name, arr in (("jointIndices", ji), ("jointWeights", jw)):
         if arr.size != expected:
