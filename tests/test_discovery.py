@@ -88,7 +88,7 @@ def test_garment_narrowing():
     (lambda s: None, "/Char/Garments/Nope", "does not exist"),
     (lambda s: None, "/Char/Garments", "must be a Mesh"),
     (lambda s: ub.add_garment(s, "/World/Prop", *ub.garment_geometry()), "/World/Prop", "not under any SkelRoot"),
-    (lambda s: None, "/Char/Body/Torso", "not a garment"),
+    (lambda s: None, "/Char/Body/Head", "rigidly bound"),
 ])
 def test_garment_narrowing_errors(make, path, words):
     ch = ub.make_character(rigid_head=True)
@@ -98,10 +98,15 @@ def test_garment_narrowing_errors(make, path, words):
     assert str(info.value).startswith(f"<{path}>: ") and words in str(info.value)
 
 
-def test_rigid_mesh_named_as_garment_is_an_error():
-    ch = ub.make_character(rigid_head=True)
-    with pytest.raises(DiscoveryError, match="</Char/Body/Head>: .*not a garment"):
-        discover(ch.stage, garments=["/Char/Body/Head"])
+def test_body_named_as_garment_is_rebound_from_the_other_bodies():
+    ch = ub.make_character(split_body=True)
+    plan = _only(discover(ch.stage, garments=["/Char/Body/Arms"]))
+    assert plan.bodies == ("/Char/Body/Torso",)
+    assert plan.garments == (GarmentDescriptor("/Char/Body/Arms", "/Char", "/Char/Skel", True),)
+    with pytest.raises(DiscoveryError, match="</Char/Body/Torso>: no skinned body found"):
+        discover(ub.make_character().stage, garments=["/Char/Body/Torso"])
+    with pytest.raises(DiscoveryError, match="</Char/Body/Arms>: is named both"):
+        discover(ch.stage, garments=["/Char/Body/Arms"], bodies=["/Char/Body/Arms"])
 
 
 def test_body_narrowing():

@@ -209,14 +209,31 @@ def _narrow_bodies(roots, bodies):
     return {k: r for k, r in roots.items() if r.bodies}
 
 
+def _bodies_named_as_garments(roots, garments, bodies):
+    """A skinned body named as a garment is re-bound on request: it becomes an
+    already-bound garment and stops being a source."""
+    clash = set(garments) & set(bodies or ())
+    if clash:
+        raise DiscoveryError(prim_message(sorted(clash)[0], "is named both as body and as garment"))
+    wanted = set(garments)
+    for root in roots.values():
+        for skel, paths in list(root.bodies.items()):
+            for path in [p for p in paths if p in wanted]:
+                paths.remove(path)
+                root.bound[path] = skel
+                root.garments.append(path)
+                logger.info("%s", prim_message(path, "skinned body named as garment; not a source"))
+        root.bodies = {s: ps for s, ps in root.bodies.items() if ps}
+
+
 def _narrow_garments(stage, roots, garments):
-    """Keep only the named garments; a named body or rigid mesh is an error."""
+    """Keep only the named garments; a named rigid mesh is an error."""
     by_path = {g: r for r in roots.values() for g in r.garments}
     for path in garments:
         if path in by_path:
             continue
         root = nearest_skel_root(stage.GetPrimAtPath(path))
-        why = "is a skinned body or rigidly bound mesh, not a garment"
+        why = "is rigidly bound (constant joint influences), not a garment; it is never modified"
         if str(root.GetPath()) not in roots:
             why = f"is under <{root.GetPath()}>, which holds none of the chosen bodies"
         raise DiscoveryError(prim_message(path, why))
@@ -322,7 +339,9 @@ def discover(stage, *, garments=None, bodies=None):
     ------
     DiscoveryError
         A named prim does not exist, is not a Mesh, is outside every SkelRoot,
-        or is not a body / garment; a garment's SkelRoot holds no skinned body;
+        or is not a body / garment (a rigid mesh is neither; a skinned body
+        named as a garment becomes an already-bound garment); a garment's
+        SkelRoot holds no skinned body;
         a garment sits below a typeless prim or a gprim (UsdSkel would never
         find its binding).
     """
@@ -330,6 +349,8 @@ def discover(stage, *, garments=None, bodies=None):
     _check_named(stage, bodies or (), "body")
     _check_named(stage, garments or (), "garment")
     roots = _scan(stage)
+    if garments is not None:
+        _bodies_named_as_garments(roots, garments, bodies)
     if bodies is not None:
         roots = _narrow_bodies(roots, bodies)
     if garments is not None:
