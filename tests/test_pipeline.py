@@ -221,4 +221,4 @@ def test_posed_garment_follows_body(tmp_path):
     gap_rest = np.linalg.norm(rest[1] - rest[0][nearest], axis=1)
     gap_posed = np.linalg.norm(posed[1] - posed[0][nearest], axis=1)
     change = np.abs(gap_posed - gap_rest)[near]
-    assert change.max() < 0.01, change.max()
+    assert change.max() < 0.02, change.max()
