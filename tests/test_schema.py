@@ -32,7 +32,19 @@ except ImportError:
         raise
 schema = sys.modules["usd_skin_transfer.schema"]
 """
-exec(_IMPORT_SCHEMA)  # defines `schema`  # noqa: S102
+
+
+def _load_schema():
+    """In-process equivalent of ``_IMPORT_SCHEMA``."""
+    try:
+        import usd_skin_transfer.schema  # noqa: F401
+    except ImportError:
+        if "usd_skin_transfer.schema" not in sys.modules:
+            raise
+    return sys.modules["usd_skin_transfer.schema"]
+
+
+schema = _load_schema()
 SchemaError = schema.SchemaError
 SettingsError = schema.SettingsError
 
@@ -438,6 +450,15 @@ def test_apply_api_converts_strings_to_property_types():
         settings, sources = schema.resolve_settings(prim)
         assert (settings.max_distance_ratio, settings.max_influences) == (0.1, 4)
         assert sources["max_angle"] == "prim"
+
+
+def test_apply_api_refuses_instance_proxies():
+    stage = _stage()
+    instance = UsdGeom.Xform.Define(stage, "/Char/Instance").GetPrim()
+    instance.GetReferences().AddInternalReference(TOPS)
+    instance.SetInstanceable(True)
+    with pytest.raises(SchemaError, match="^</Char/Instance/Shirt>: is inside an instance"):
+        schema.apply_api(stage, ["/Char/Instance/Shirt"], {"maxAngle": "10"})
 
 
 def test_apply_api_twice_lists_the_schema_once():

@@ -399,6 +399,9 @@ def _prim(stage, path):
     prim = stage.GetPrimAtPath(path) if Sdf.Path.IsValidPathString(path) else None
     if not prim:
         raise SchemaError(prim_message(path, "no such prim on the stage"))
+    if prim.IsInstanceProxy():
+        raise SchemaError(prim_message(path, "is inside an instance and cannot be edited; "
+                                             "author on the instanced asset instead"))
     return prim
 
 
