@@ -170,8 +170,7 @@ def test_two_skeletons_nearest_body_wins():
     ch = ub.make_character(garments=())
     stage = ch.stage
     ub.define_skeleton(stage, "/Char/Kid/Skel")
-    ub._add_body(stage, "/Char/Kid/Body", "/Char/Kid/Skel", *ub.body_geometry(),
-                 subset=False, geom_bind=None)
+    ub.add_body(stage, "/Char/Kid/Body", "/Char/Kid/Skel", *ub.body_geometry())
     ub.add_garment(stage, "/Char/Kid/Hat", *ub.garment_geometry())
     ub.add_garment(stage, "/Char/Body/Shirt", *ub.garment_geometry())
     ub.add_garment(stage, "/Char/Garments/Scarf", *ub.garment_geometry())   # equally near both
@@ -186,8 +185,7 @@ def test_two_skeletons_inherited_skeleton_wins():
     ch = ub.make_character(garments=())
     stage = ch.stage
     ub.define_skeleton(stage, "/Char/Kid/Skel")
-    ub._add_body(stage, "/Char/Kid/Body", "/Char/Kid/Skel", *ub.body_geometry(),
-                 subset=False, geom_bind=None)
+    ub.add_body(stage, "/Char/Kid/Body", "/Char/Kid/Skel", *ub.body_geometry())
     ub.add_garment(stage, "/Char/Kid/Hat", *ub.garment_geometry())
     UsdSkel.BindingAPI.Apply(stage.GetPrimAtPath("/Char/Kid/Hat")).CreateSkeletonRel().SetTargets(
         [Sdf.Path("/Char/Skel")])

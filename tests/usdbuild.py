@@ -388,7 +388,23 @@ def garment_geometry(index=0):
     return tube((0, 1.0, 0), (0, 1.45, 0), 0.17 + 0.01 * index, n_around=16, n_rings=5)
 
 
-def _add_body(stage, path, skeleton, points, counts, indices, *, subset, geom_bind):
+def add_body(stage, path, skeleton, points, counts, indices, *, subset=False, geom_bind=None):
+    """Define a skinned body Mesh with :func:`smooth_weights` over the standard joints.
+
+    Parameters
+    ----------
+    skeleton : str
+        Skeleton path (``skel:skeleton`` target).
+    points : (n, 3) skeleton-space rest points
+    counts, indices : polygon arrays
+    subset : bool
+        Author ``skel:joints`` as the used joints in reversed order.
+    geom_bind : optional geomBindTransform (points pre-multiplied by its inverse)
+
+    Returns
+    -------
+    mesh : UsdGeom.Mesh
+    """
     ji, jw = smooth_weights(points)
     joints = None
     if subset:
@@ -405,8 +421,9 @@ def _add_body(stage, path, skeleton, points, counts, indices, *, subset, geom_bi
         authored = transform(points, g_inv)
         if np.linalg.det(g_inv[:3, :3]) < 0:
             indices = reverse_polygons(counts, indices)   # stay outward-wound locally
-    add_mesh(stage, path, authored, counts, indices)
+    mesh = add_mesh(stage, path, authored, counts, indices)
     bind_mesh(stage, path, skeleton, ji, jw, joints=joints, geom_bind=geom_bind)
+    return mesh
 
 
 def make_character(stage_or_path=None, *, root="/Char", body_joints_subset=False,
@@ -462,11 +479,11 @@ def make_character(stage_or_path=None, *, root="/Char", body_joints_subset=False
     define_skeleton(stage, skel_path, xform=skeleton_offset, rest=rest_transforms)
     UsdGeom.Scope.Define(stage, f"{root}/Body")
     bodies = [f"{root}/Body/Torso"]
-    _add_body(stage, bodies[0], skel_path, *body_geometry(),
+    add_body(stage, bodies[0], skel_path, *body_geometry(),
               subset=body_joints_subset, geom_bind=body_geom_bind)
     if split_body:
         bodies.append(f"{root}/Body/Arms")
-        _add_body(stage, bodies[1], skel_path, *arms_geometry(),
+        add_body(stage, bodies[1], skel_path, *arms_geometry(),
                   subset=body_joints_subset, geom_bind=body_geom_bind)
     rigid = []
     if rigid_head:
