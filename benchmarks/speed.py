@@ -1,0 +1,184 @@
+"""Speed and peak memory of ``transfer_weights`` against the plain reference.
+
+For every size the two variants run ALTERNATELY (ours, plain, ours, plain, ...),
+each run in a fresh child process (multiprocessing "spawn") on the same case
+saved once to a temporary file, so that
+
+* both see the same machine state (this machine is noisy: compare ratios), and
+* the child's peak RSS (``ru_maxrss``) is the peak of that variant alone.
+
+Each child first runs its variant on a tiny case (numba compilation, library
+start-up) unless ``--cold`` is given, then times one call.  Peak RSS includes the
+interpreter, the libraries and the loaded case, the same for both variants.
+
+Usage::
+
+    python benchmarks/speed.py                      # 10k 50k 200k 1M
+    python benchmarks/speed.py --sizes 10k,50k --repeat 5
+
+Targets: >= 3x at 50k, >= 4x at 200k, >= 6x at 1M, 1M under 10 s, peak
+memory below the plain method's.
+"""
+
+import argparse
+import concurrent.futures
+import multiprocessing
+import os
+import resource
+import statistics
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path[:0] = [HERE, os.path.dirname(HERE)]     # synthetic, and the package when not installed
+import synthetic  # noqa: E402
+
+VARIANTS = ("ours", "plain")
+#: Minimum speed-up per size (None: reported only) and the 1M time limit (s).
+TARGET_RATIO = {50_000: 3.0, 200_000: 4.0, 1_000_000: 6.0}
+TARGET_SECONDS = {1_000_000: 10.0}
+STAGES = ("closest_point", "laplacian", "factorization", "solve", "smoothing", "influences")
+WARMUP_SIZE = 2_000
+
+
+def _run(variant, V_body, F_body, W_body, V_garment, F_garment):
+    """Run one variant; returns ``(W (n,J) float array, matched (n,) bool, timings dict)``."""
+    if variant == "ours":
+        from usd_skin_transfer import transfer_weights
+        result = transfer_weights(V_body, F_body, W_body, V_garment, F_garment)
+        return result.weights, result.matched, dict(result.timings)
+    from usd_skin_transfer.reference import reference_transfer
+    W, matched = reference_transfer(V_body, F_body, W_body, V_garment, F_garment)
+    return W, matched, {}
+
+
+def child(variant, case_path, warmup, save_path):
+    """Child-process body: optional warm-up, one timed run, peak RSS.
+
+    Returns
+    -------
+    dict
+        ``seconds``, ``peak_mib``, ``timings`` and ``matched`` (packed bits).
+    """
+    if warmup:
+        _run(variant, *synthetic.make_case(WARMUP_SIZE, n_body=5_000))
+    with np.load(case_path) as data:
+        case = [data[k] for k in ("V_body", "F_body", "W_body", "V_garment", "F_garment")]
+    started = time.perf_counter()
+    W, matched, timings = _run(variant, *case)
+    seconds = time.perf_counter() - started
+    peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    if save_path:
+        np.save(save_path, W.astype(np.float32))
+    return {"seconds": seconds, "peak_mib": peak_mib, "timings": timings,
+            "matched": np.packbits(matched), "n": len(matched)}
+
+
+def run_in_child(variant, case_path, warmup, save_path=None):
+    """Run :func:`child` in a fresh spawned process and return its dict."""
+    context = multiprocessing.get_context("spawn")
+    with concurrent.futures.ProcessPoolExecutor(max_workers=1, mp_context=context) as pool:
+        return pool.submit(child, variant, case_path, warmup, save_path).result()
+
+
+def measure_size(n, repeat, warmup, compare, workdir):
+    """Alternate the variants ``repeat`` times on the case of size ``n``.
+
+    Returns
+    -------
+    dict
+        ``runs`` (variant -> list of child dicts), ``n_vertices``, ``max_diff``,
+        ``mask_agreement``.
+    """
+    case = synthetic.make_case(n)
+    case_path = os.path.join(workdir, f"case_{n}.npz")
+    np.savez(case_path, **dict(zip(("V_body", "F_body", "W_body", "V_garment", "F_garment"), case)))
+    del case
+    runs = {v: [] for v in VARIANTS}
+    saved = {}
+    for r in range(repeat):
+        for variant in VARIANTS:
+            save = os.path.join(workdir, f"W_{variant}_{n}.npy") if compare and r == 0 else None
+            out = run_in_child(variant, case_path, warmup, save)
+            runs[variant].append(out)
+            if save:
+                saved[variant] = save
+            print(f"  {n:>9,d} {variant:5s} run {r + 1}: {out['seconds']:8.2f} s  "
+                  f"peak {out['peak_mib']:7.0f} MiB", flush=True)
+    masks = [np.unpackbits(runs[v][0]["matched"])[:runs[v][0]["n"]].astype(bool) for v in VARIANTS]
+    max_diff = None
+    if compare:
+        max_diff = float(np.abs(np.load(saved["ours"]) - np.load(saved["plain"])).max())
+        for path in saved.values():
+            os.remove(path)
+    os.remove(case_path)
+    return {"runs": runs, "n_vertices": runs["ours"][0]["n"], "max_diff": max_diff,
+            "mask_agreement": float((masks[0] == masks[1]).mean())}
+
+
+def verdict(n, t_ours, t_plain, mem_ours, mem_plain):
+    """Pass/fail text of one size against the targets."""
+    notes = []
+    ratio = t_plain / t_ours
+    if n in TARGET_RATIO:
+        notes.append(f"{'ok' if ratio >= TARGET_RATIO[n] else 'FAIL'} >={TARGET_RATIO[n]:g}x")
+    if n in TARGET_SECONDS:
+        notes.append(f"{'ok' if t_ours < TARGET_SECONDS[n] else 'FAIL'} <{TARGET_SECONDS[n]:g}s")
+    notes.append(f"{'ok' if mem_ours < mem_plain else 'FAIL'} mem")
+    return ", ".join(notes)
+
+
+def report(results):
+    """Print the summary table and the per-stage times of ours."""
+    print("\n| size | garment v | ours s | plain s | ratio | ours peak MiB | plain peak MiB "
+          "| matched agree | max |dW| | verdict |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for n, res in results.items():
+        t = {v: statistics.median(r["seconds"] for r in res["runs"][v]) for v in VARIANTS}
+        m = {v: max(r["peak_mib"] for r in res["runs"][v]) for v in VARIANTS}
+        diff = "-" if res["max_diff"] is None else f"{res['max_diff']:.2g}"
+        print(f"| {n:,d} | {res['n_vertices']:,d} | {t['ours']:.2f} | {t['plain']:.2f} "
+              f"| {t['plain'] / t['ours']:.1f}x | {m['ours']:.0f} | {m['plain']:.0f} "
+              f"| {100 * res['mask_agreement']:.2f} % | {diff} "
+              f"| {verdict(n, t['ours'], t['plain'], m['ours'], m['plain'])} |")
+    print("\nStages of ours (median s; result.timings):")
+    keys = list(STAGES)
+    for res in results.values():
+        for r in res["runs"]["ours"]:
+            keys += [k for k in r["timings"] if k not in keys and k != "total"]
+    print("| size | " + " | ".join(keys) + " | total (timings) |")
+    print("|---|" + "---|" * (len(keys) + 1))
+    for n, res in results.items():
+        cells = []
+        for k in keys + ["total"]:
+            vals = [r["timings"][k] for r in res["runs"]["ours"] if k in r["timings"]]
+            cells.append(f"{statistics.median(vals):.3f}" if vals else "-")
+        print(f"| {n:,d} | " + " | ".join(cells) + " |")
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--sizes", default="10k,50k,200k,1M",
+                        help="comma-separated garment sizes (10k, 50k, 200k, 1M or numbers)")
+    parser.add_argument("--repeat", type=int, default=3,
+                        help="alternating runs per size below 1M (1M runs --repeat-1m times)")
+    parser.add_argument("--repeat-1m", type=int, default=1, help="runs at 1M and above")
+    parser.add_argument("--cold", action="store_true", help="no warm-up run in the child")
+    parser.add_argument("--no-compare", action="store_true",
+                        help="skip the max |W_ours - W_plain| comparison")
+    args = parser.parse_args(argv)
+    sizes = [synthetic.parse_size(s) for s in args.sizes.split(",") if s.strip()]
+    results = {}
+    with tempfile.TemporaryDirectory(prefix="skin_speed_") as workdir:
+        for n in sizes:
+            repeat = args.repeat if n < 1_000_000 else args.repeat_1m
+            results[n] = measure_size(n, repeat, not args.cold, not args.no_compare, workdir)
+    report(results)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
