@@ -1,0 +1,177 @@
+"""Failures leave every file as it was and say what is wrong in one line."""
+
+import os
+import stat
+
+import numpy as np
+import pytest
+from pxr import Sdf, Usd, UsdGeom, UsdUtils
+
+import usdbuild
+from test_pipeline import snapshot
+from usd_skin_transfer import transfer_stage
+from usd_skin_transfer.cli import main
+from usd_skin_transfer.errors import InputError, SaveError, SkinTransferError
+
+MODES = pytest.mark.parametrize("overlay", [False, True], ids=["in-place", "overlay"])
+
+
+def _error_line(capsys, argv):
+    """Run the CLI in-process; returns (exit code, the single stderr line)."""
+    code = main(argv + ["--quiet"])
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == 1, lines
+    return code, lines[0]
+
+
+def test_missing_stage(tmp_path, capsys):
+    path = str(tmp_path / "nope.usda")
+    with pytest.raises(InputError, match="no such file"):
+        transfer_stage(path)
+    assert _error_line(capsys, [path]) == (1, f"usdskintransfer: error: {path}: no such file")
+
+
+@pytest.mark.parametrize("name, text", [("junk.usda", "hello\n"), ("notes.txt", "#usda 1.0\n")])
+def test_not_usd(tmp_path, capsys, name, text):
+    path = tmp_path / name
+    path.write_text(text)
+    with pytest.raises(InputError):
+        transfer_stage(path)
+    code, line = _error_line(capsys, [str(path)])
+    assert code == 1 and line.startswith(f"usdskintransfer: error: {path}: not a USD file")
+    assert path.read_text() == text
+
+
+def test_output_directory_not_writable(tmp_path, capsys):
+    src = tmp_path / "char.usda"
+    usdbuild.make_character(str(src))
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o555)
+    before = snapshot(tmp_path)
+    try:
+        with pytest.raises(SaveError, match="not writable"):
+            transfer_stage(src, locked / "out.usda")
+        code, line = _error_line(capsys, [str(src), "-o", str(locked / "out.usda")])
+    finally:
+        locked.chmod(0o755)
+    assert code == 1
+    assert line == f"usdskintransfer: error: {locked / 'out.usda'}: cannot write (directory is not writable)"
+    assert snapshot(tmp_path) == before
+    with pytest.raises(SaveError, match="does not exist"):
+        transfer_stage(src, tmp_path / "missing" / "out.usda")
+
+
+def _usdz_garment_stage(directory):
+    asset = usdbuild.new_stage(str(directory / "vest.usdc"))
+    usdbuild.add_mesh(asset, "/Vest", *usdbuild.garment_geometry(2))
+    asset.SetDefaultPrim(asset.GetPrimAtPath("/Vest"))
+    asset.GetRootLayer().Save()
+    assert UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(directory / "vest.usdc")),
+                                         str(directory / "vest.usdz"))
+    os.remove(directory / "vest.usdc")
+    path = directory / "char.usda"
+    c = usdbuild.make_character(str(path), garments=("Shirt",))
+    UsdGeom.Xform.Define(c.stage, "/Char/Extra")
+    c.stage.DefinePrim("/Char/Extra/Vest").GetReferences().AddReference("./vest.usdz")
+    c.stage.GetRootLayer().Save()
+    return path, c
+
+
+@MODES
+def test_garment_inside_usdz(tmp_path, capsys, overlay):
+    path, c = _usdz_garment_stage(tmp_path)
+    before = snapshot(tmp_path)
+    out = tmp_path / "out.usda"
+    if overlay:
+        report = transfer_stage(path, out)
+        assert {g.status for g in report.garments} == {"bound"}
+        return
+    with pytest.raises(SaveError) as info:
+        transfer_stage(path)
+    message = str(info.value)
+    assert message.startswith("</Char/Extra/Vest>: cannot save layer ")
+    assert "vest.usdz" in message and "usdz package" in message
+    assert snapshot(tmp_path) == before
+    assert _error_line(capsys, [str(path)]) == (1, f"usdskintransfer: error: {message}")
+    assert snapshot(tmp_path) == before
+
+
+@MODES
+def test_read_only_layer(tmp_path, capsys, overlay):
+    case = usdbuild.write_layer_composition(tmp_path)
+    pants = case.files["pants"]
+    os.chmod(pants, 0o444)
+    before = snapshot(tmp_path)
+    if overlay:
+        transfer_stage(case.root_layer, tmp_path / "out.usda")
+        assert snapshot(tmp_path)["pants_sub.usda"] == before["pants_sub.usda"]
+        return
+    with pytest.raises(SaveError) as info:
+        transfer_stage(case.root_layer)
+    message = str(info.value)
+    assert message.startswith("</Char/Garments/Pants>: cannot save layer ")
+    assert "pants_sub.usda" in message and "read-only file" in message
+    assert snapshot(tmp_path) == before
+    code, line = _error_line(capsys, [case.root_layer])
+    assert (code, line) == (1, f"usdskintransfer: error: {message}")
+    assert snapshot(tmp_path) == before
+    assert stat.S_IMODE(os.stat(pants).st_mode) == 0o444
+
+
+def _with_bad_garment(directory):
+    path = directory / "char.usda"
+    c = usdbuild.make_character(str(path), garments=("Shirt", "Coat"))
+    points, counts, indices = usdbuild.garment_geometry(3)
+    points[5] = np.nan
+    usdbuild.add_garment(c.stage, "/Char/Garments/Bad", points, counts, indices)
+    c.stage.GetRootLayer().Save()
+    return path
+
+
+@MODES
+def test_one_bad_garment_saves_nothing(tmp_path, capsys, overlay):
+    path = _with_bad_garment(tmp_path)
+    before = snapshot(tmp_path)
+    out = ["-o", str(tmp_path / "out.usda")] if overlay else []
+    with pytest.raises(SkinTransferError, match="^</Char/Garments/Bad>: ") as info:
+        transfer_stage(path, tmp_path / "out.usda" if overlay else None,
+                       report=tmp_path / "r.json")
+    statuses = {g.path: g.status for g in info.value.report.garments}
+    assert statuses == {"/Char/Garments/Shirt": "failed", "/Char/Garments/Coat": "failed",
+                        "/Char/Garments/Bad": "failed"}
+    os.remove(tmp_path / "r.json")
+    assert snapshot(tmp_path) == before
+    code, line = _error_line(capsys, [str(path)] + out)
+    assert code == 1 and line == f"usdskintransfer: error: {info.value}"
+    assert snapshot(tmp_path) == before
+    # The in-process registry holds no leftover edits either.
+    assert not Usd.Stage.Open(str(path)).GetRootLayer().dirty
+
+
+@MODES
+def test_shadowed_binding(tmp_path, capsys, overlay):
+    case = usdbuild.write_layer_composition(tmp_path)
+    shot = Sdf.Layer.FindOrOpen(case.root_layer)
+    over = Sdf.CreatePrimInLayer(shot, "/Char/Garments/Pants")
+    over.SetInfo("apiSchemas", Sdf.TokenListOp.CreateExplicit(["MaterialBindingAPI"]))
+    shot.Save()
+    before = snapshot(tmp_path)
+    if overlay:
+        transfer_stage(case.root_layer, tmp_path / "out.usda")
+        return
+    with pytest.raises(SkinTransferError, match=r"^</Char/Garments/Pants>: SkelBindingAPI removed.*-o"):
+        transfer_stage(case.root_layer)
+    assert snapshot(tmp_path) == before
+    assert _error_line(capsys, [case.root_layer])[0] == 1
+    assert snapshot(tmp_path) == before
+
+
+def test_on_existing_error(tmp_path, capsys):
+    path = tmp_path / "char.usda"
+    usdbuild.make_character(str(path))
+    transfer_stage(path)
+    before = snapshot(tmp_path)
+    code, line = _error_line(capsys, [str(path), "--on-existing", "error"])
+    assert code == 1 and line.startswith("usdskintransfer: error: </Char/Garments/Shirt>: is already bound")
+    assert snapshot(tmp_path) == before
