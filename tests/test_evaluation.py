@@ -127,3 +127,30 @@ def test_garment_quality_bundles_all_metrics():
     assert q["stretch_p99"] > 0 and q["follow"] == pytest.approx(0.0, abs=1e-9)
     failed = ev.garment_quality(P, F, None, P, F, W, poses)
     assert np.isnan(failed["stretch_p99"]) and failed["stretch"] is None
+
+
+def test_plain_method_reports_an_unmatched_island():
+    P, F, W, _ = bent_limb()
+    G = P + 0.001 * vertex_normals(P, F)
+    far = P + np.array([3.0, 0.0, 0.0])                    # a second piece, far from the body
+    weights, info = ev.plain_method_weights(np.vstack([G, far]), np.vstack([F, F + len(P)]), P, F, W)
+    assert weights is None and info["failure"]
+
+
+def test_stretch_of_a_collapsing_edge_is_infinite():
+    P, F, W, poses = bent_limb()
+    zero = np.zeros_like(W)
+    assert ev.stretch(P, F, zero, poses)["p99"] == np.inf
+
+
+def test_transfer_picture_is_written(tmp_path):
+    pytest.importorskip("matplotlib")
+    from usd_skin_transfer.pictures import transfer_picture
+
+    P, F, W, poses = bent_limb()
+    n = len(P)
+    status = (P[:, 1] < 1.0, P[:, 1] >= 1.0, np.zeros(n, dtype=bool))
+    rigid = np.zeros_like(W)
+    rigid[:, 0] = 1.0
+    path = transfer_picture(tmp_path / "limb.png", "limb", P, F, status, rigid, W, poses)
+    assert path.stat().st_size > 1000 and path.read_bytes()[:4] == b"\x89PNG"

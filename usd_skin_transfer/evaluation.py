@@ -99,7 +99,8 @@ def stretch(points, faces, weights, poses):
         ``p99``, ``p999`` (floats, pooled over all poses and edges),
         ``per_edge`` (E,) maximum over poses, ``per_pose`` (P, E),
         ``edges`` (E, 2), ``face_edges`` (m, 3); degenerate rest edges score 0.
-        Values are NaN when the weights produce non-finite points.
+        Percentiles are NaN when the weights produce NaN points and inf when
+        an edge collapses to zero length.
     """
     edges, face_edges = mesh_edges(faces)
     P = np.asarray(points, dtype=np.float64)
@@ -118,9 +119,11 @@ def stretch(points, faces, weights, poses):
 
 
 def _percentiles(values, qs):
-    """Percentiles of ``values``; NaN for all if any value is non-finite or there are none."""
-    if len(values) == 0 or not np.all(np.isfinite(values)):
+    """Percentiles of ``values``; all NaN if any is NaN or there are none, all inf if any is inf."""
+    if len(values) == 0 or np.isnan(values).any():
         return tuple(float("nan") for _ in qs)
+    if np.isinf(values).any():
+        return tuple(float("inf") for _ in qs)
     return tuple(float(v) for v in np.percentile(values, qs))
 
 
@@ -346,8 +349,8 @@ def plain_method_weights(garment_points, garment_faces, body_points, body_faces,
     Returns
     -------
     weights : (n, J) float64 array or None
-        None when the method failed or produced non-finite weights (e.g. a
-        garment island with no matched vertex).
+        None when the method failed, produced non-finite weights, or left
+        rows summing to ~0 (a garment island with no matched vertex).
     info : dict
         ``matched`` (n,) bool array or None, ``failure`` str or None.
     """
@@ -363,6 +366,10 @@ def plain_method_weights(garment_points, garment_faces, body_points, body_faces,
     if not np.all(np.isfinite(W)):
         bad = int((~np.isfinite(W)).any(axis=1).sum())
         return None, {"matched": matched, "failure": f"non-finite weights on {bad} vertices"}
+    empty = int((np.abs(W.sum(axis=1)) < 0.5).sum())
+    if empty:   # islands without a matched vertex come back as zero rows
+        return None, {"matched": matched,
+                      "failure": f"zero weights on {empty} vertices (islands with no match)"}
     return W, {"matched": matched, "failure": None}
 
 
