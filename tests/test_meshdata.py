@@ -1,5 +1,6 @@
 """Tests of usd_skin_transfer.meshdata: skeleton, body and garment arrays."""
 
+import dataclasses
 import numpy as np
 import pytest
 import scipy.sparse
@@ -125,6 +126,19 @@ def test_several_bodies_concatenated():
     arm_tris = body.triangles[len(ub.body_geometry()[1]) * 2:]
     assert arm_tris.min() == n_torso and body.triangles.max() == n_torso + n_arms - 1
     np.testing.assert_allclose(body.weights.sum(axis=1), 1, atol=1e-6)
+
+
+def test_body_of_another_skeleton_is_an_error():
+    ch = ub.make_character()
+    ub.define_skeleton(ch.stage, "/Char/Kid/Skel")
+    ub.add_body(ch.stage, "/Char/Kid/Body", "/Char/Kid/Skel", *ub.body_geometry())
+    plan = discover(ch.stage, bodies=["/Char/Body/Torso"])[0]
+    skel = meshdata.read_skeleton(ch.stage, plan.skeleton)
+    other = dataclasses.replace(plan, bodies=("/Char/Kid/Body",))
+    with pytest.raises(BindingError, match="</Char/Kid/Body>: is bound to </Char/Kid/Skel>, not to </Char/Skel>"):
+        meshdata.read_body(ch.stage, other, skel)
+    with pytest.raises(BindingError, match="</Char/Garments/Shirt>: UsdSkel finds no joint influences"):
+        meshdata.read_body(ch.stage, dataclasses.replace(plan, bodies=ch.garments), skel)
 
 
 def test_skinning_method_is_read():

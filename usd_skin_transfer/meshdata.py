@@ -251,6 +251,11 @@ def _read_one_body(cache, prim, skeleton):
     query = cache.GetSkinningQuery(prim)
     if not query or not query.HasJointInfluences():
         raise BindingError(prim_message(path, "UsdSkel finds no joint influences on this body"))
+    bound_to = UsdSkel.BindingAPI(prim).GetInheritedSkeleton()
+    if bound_to and str(bound_to.GetPath()) != skeleton.path:
+        # Its joint indices would be read against the wrong joint list.
+        raise BindingError(prim_message(path, (
+            f"is bound to <{bound_to.GetPath()}>, not to <{skeleton.path}>")))
     points, triangles, t = _read_mesh(prim)
     geom_bind = _matrix(query.GetGeomBindTransform(t))
     ji, jw = _influences(query, path, len(points), t)
