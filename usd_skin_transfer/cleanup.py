@@ -100,7 +100,23 @@ def vertex_components(F, n):
 
 
 def bounding_diagonal(V):
-    """Length of the bounding-box diagonal of ``V`` ((n,3) array); 0 for fewer than 2 points."""
-    if len(V) == 0:
+    """Diagonal of the bounding box of ``V`` in its principal-axis frame.
+
+    For a garment in bind pose this is its axis-aligned box (garments line up
+    with the skeleton's axes); unlike the axis-aligned box it does not change
+    when the character is rotated, so neither do D nor the weights.
+
+    Parameters
+    ----------
+    V : (n,3) float array
+
+    Returns
+    -------
+    diagonal : float, 0 for fewer than two distinct points
+    """
+    if len(V) < 2:
         return 0.0
-    return float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
+    centred = V - V.mean(axis=0)
+    _, axes = np.linalg.eigh(centred.T @ centred)
+    local = centred @ axes
+    return float(np.linalg.norm(local.max(axis=0) - local.min(axis=0)))

@@ -11,6 +11,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .errors import InputError
+from .settings import TOLERANCES
 
 log = logging.getLogger(__name__)
 
@@ -31,10 +32,16 @@ def vertex_normals(V, F):
     P = V[F]
     face_n = np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0])  # length = 2·area: area weighting
     N = np.zeros_like(V)
+    magnitude = np.zeros(len(V))
+    face_len = np.linalg.norm(face_n, axis=1)
     for k in range(3):
         np.add.at(N, F[:, k], face_n)
+        np.add.at(magnitude, F[:, k], face_len)
     length = np.linalg.norm(N, axis=1, keepdims=True)
-    return np.divide(N, length, out=np.zeros_like(N), where=length > 0)
+    # Opposite faces around a vertex cancel; normalising the rounding residue
+    # would give a random direction, so such normals count as undefined.
+    defined = length[:, 0] > TOLERANCES.normal_cancellation * magnitude
+    return np.divide(N, length, out=np.zeros_like(N), where=defined[:, None])
 
 
 def _as_sparse_weights(W, n):

@@ -33,6 +33,8 @@ class Tolerances:
     max_cotangent: float = 1e5
     #: Weights below this are dropped before renormalising.
     weight_floor: float = 1e-6
+    #: A vertex normal shorter than this fraction of its faces' summed normals is undefined.
+    normal_cancellation: float = 1e-6
     #: |row sum − 1| allowed in a written binding.
     weight_sum: float = 1e-4
 

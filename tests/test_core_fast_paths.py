@@ -1,0 +1,130 @@
+"""Each fast path of the numeric core against a brute-force or library twin."""
+
+import igl
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from meshes import body_and_garment, grid_tube
+from usd_skin_transfer import influences, inpainting, smoothing
+from usd_skin_transfer.matching import BodySurface, vertex_normals
+
+
+def brute_force_closest(P, V, F):
+    """Closest point on each triangle by dense igl point-triangle distance, then argmin."""
+    best = np.full(len(P), np.inf)
+    for f in range(len(F)):
+        d, _, _ = igl.point_mesh_squared_distance(P, V, F[f:f + 1])
+        best = np.minimum(best, d)
+    return best
+
+
+def test_closest_point_matches_brute_force():
+    Vb, Fb, Wb, Vg, _ = body_and_garment()
+    Vb, Fb = Vb[:400], Fb[np.all(Fb < 400, axis=1)]
+    body = BodySurface(Vb, Fb, Wb[:400])
+    P = Vg[::7]
+    sq, face, point = body.closest_points(P)
+    assert np.allclose(sq, brute_force_closest(P, Vb, Fb), atol=1e-12)
+    assert np.allclose(np.sum((point - P) ** 2, axis=1), sq, atol=1e-12)
+
+
+def test_interpolated_weights_match_dense_barycentric_blend():
+    Vb, Fb, Wb, Vg, _ = body_and_garment()
+    body = BodySurface(Vb, Fb, Wb)
+    _, face, point = body.closest_points(Vg)
+    bary = body.barycentric(face, point)
+    W, _ = body.interpolate(face, bary)
+    dense = np.einsum("qk,qkj->qj", bary, Wb[Fb[face]])
+    assert np.allclose(W.toarray(), dense, atol=1e-12)
+
+
+def test_cotangent_laplacian_and_mass_match_libigl():
+    V, F = grid_tube(12, 9, 1.0, 2.0, flare=0.4)
+    L = inpainting.cotangent_laplacian(V, F)
+    assert abs(L - igl.cotmatrix(V, F)).max() < 1e-10
+    M = igl.massmatrix(V, F, igl.MASSMATRIX_TYPE_VORONOI).diagonal()
+    assert np.allclose(inpainting.voronoi_mass(V, F), M, rtol=1e-10)
+
+
+def test_degenerate_triangles_keep_the_laplacian_finite():
+    V = np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0], [1, 1, 0], [1, 1, 0]], float)
+    F = np.array([[0, 1, 3], [1, 2, 3], [0, 2, 1], [3, 4, 1]])  # a zero-area and a sliver face
+    L = inpainting.cotangent_laplacian(V, F)
+    assert np.all(np.isfinite(L.data))
+    assert np.all(inpainting.voronoi_mass(V, F) > 0)
+
+
+@pytest.mark.parametrize("solver", ["cholmod", "scipy"])
+def test_region_solve_matches_dense_solve(solver):
+    V, F = grid_tube(16, 12, 1.0, 2.0)
+    Q = inpainting.inpainting_operator(V, F, 1e-3)
+    rng = np.random.default_rng(0)
+    W = sp.csr_matrix(rng.random((len(V), 3)))
+    unknown = (V[:, 1] > 0.5) & (V[:, 1] < 1.5)
+    X = inpainting.inpaint(Q, W, unknown, solver).toarray()
+    u, k = np.flatnonzero(unknown), np.flatnonzero(~unknown)
+    Qd = Q.toarray()
+    dense = np.linalg.solve(Qd[np.ix_(u, u)], -Qd[np.ix_(u, k)] @ W.toarray()[k])
+    assert np.allclose(X, dense, atol=1e-8)
+
+
+def test_compiled_smoothing_equals_python_gauss_seidel():
+    Vb, Fb, Wb, Vg, Fg = body_and_garment()
+    rng = np.random.default_rng(1)
+    W = sp.csr_matrix(rng.random((len(Vg), 4)) * (rng.random((len(Vg), 4)) > 0.5))
+    seeds = Vg[:, 1] < 0.3
+    region = smoothing.smoothing_region(Vg, Fg, seeds, 0.05)
+    fast = smoothing.smooth(W, Fg, region, 10, 0.2)
+    slow = smoothing.smooth(W, Fg, region, 10, 0.2, kernel=smoothing.gauss_seidel_python)
+    assert abs(fast - slow).max() < 1e-12
+    outside = ~region
+    assert abs(fast[outside] - W[outside]).max() == 0
+
+
+def test_smoothing_region_is_the_edge_path_ball_of_the_seeds():
+    V, F = grid_tube(20, 20, 1.0, 2.0)
+    seeds = np.zeros(len(V), bool)
+    seeds[0] = True
+    region = smoothing.smoothing_region(V, F, seeds, 0.35)
+    import scipy.sparse.csgraph as csgraph
+
+    A = smoothing.adjacency(F, len(V)).tocoo()
+    G = sp.csr_matrix((np.linalg.norm(V[A.row] - V[A.col], axis=1), (A.row, A.col)), shape=A.shape)
+    dist = csgraph.dijkstra(G, indices=0)
+    assert np.array_equal(region, dist <= 0.35)
+
+
+@pytest.mark.parametrize("mode", ["hard", "smooth"])
+def test_influence_limit_against_per_row_loop(mode):
+    rng = np.random.default_rng(2)
+    dense = rng.random((50, 9)) * (rng.random((50, 9)) > 0.3) - 0.05
+    out = influences.limit_influences(sp.csr_matrix(dense), 3, mode).toarray()
+    for row, got in zip(dense, out):
+        w = np.clip(row, 0, None)
+        w = w / w.sum() if w.sum() > 0 else w
+        order = np.argsort(-w, kind="stable")
+        kept = np.zeros_like(w)
+        if mode == "hard":
+            kept[order[:3]] = w[order[:3]]
+        else:
+            kept[order[:3]] = w[order[:3]] - w[order[3]]
+        kept[kept < 1e-6] = 0
+        kept = kept / kept.sum()
+        assert np.allclose(got, kept, atol=1e-12)
+    assert np.all((out > 0).sum(axis=1) <= 3)
+
+
+def test_pack_influences_sorted_and_padded():
+    W = sp.csr_matrix(np.array([[0.2, 0.0, 0.8], [0.0, 1.0, 0.0]]))
+    idx, w = influences.pack_influences(W, 3)
+    assert idx.tolist() == [[2, 0, 0], [1, 0, 0]]
+    assert np.allclose(w, [[0.8, 0.2, 0], [1, 0, 0]])
+
+
+def test_vertex_normals_point_outwards_on_tube():
+    V, F = grid_tube(16, 5, 1.0, 1.0)
+    N = vertex_normals(V, F)
+    radial = V.copy()
+    radial[:, 1] = 0
+    assert np.all(np.einsum("ij,ij->i", N, radial) > 0)

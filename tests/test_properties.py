@@ -1,0 +1,43 @@
+"""Property test: perturbed garments keep valid weights; scale and rigid motion change nothing."""
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from meshes import body_weights, grid_tube, rotation
+from usd_skin_transfer import transfer_weights
+
+BODY_V, BODY_F = grid_tube(24, 24, 0.15, 1.0)
+BODY_W = body_weights(BODY_V)
+GARMENT_V, GARMENT_F = grid_tube(24, 16, 0.16, 0.7, flare=0.15, y0=0.15)
+
+
+def perturbed(data):
+    """Flip, drop and duplicate randomly, return (V, F)."""
+    rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1), label="seed"))
+    F = GARMENT_F.copy()
+    flip = rng.random(len(F)) < data.draw(st.floats(0, 1), label="flip fraction")
+    F[flip] = F[flip, ::-1]
+    F = F[rng.random(len(F)) >= data.draw(st.floats(0, 0.3), label="drop fraction")]
+    dup = rng.choice(len(GARMENT_V), data.draw(st.integers(0, 20), label="duplicates"))
+    V = np.vstack([GARMENT_V, GARMENT_V[dup]])
+    return V, F
+
+
+def assert_valid(W, n, K):
+    assert W.shape[0] == n and np.all(np.isfinite(W)) and W.min() >= 0
+    assert np.allclose(W.sum(axis=1), 1, atol=1e-9)
+    assert (W > 0).sum(axis=1).max() <= K
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.data())
+def test_perturbed_garments_stay_valid_and_invariant(data):
+    V, F = perturbed(data)
+    scale = data.draw(st.floats(1e-3, 1e3), label="scale")
+    axis = data.draw(st.tuples(*[st.floats(-1, 1)] * 3).filter(lambda a: np.linalg.norm(a) > 0.1), label="axis")
+    R = rotation(axis, data.draw(st.floats(0, 360), label="angle"))
+    t = np.array(data.draw(st.tuples(*[st.floats(-10, 10)] * 3), label="translation"))
+    base = transfer_weights(BODY_V, BODY_F, BODY_W, V, F)
+    assert_valid(base.weights, len(V), base.max_influences)
+    moved = transfer_weights((BODY_V @ R.T + t) * scale, BODY_F, BODY_W, (V @ R.T + t) * scale, F)
+    assert np.abs(moved.weights - base.weights).max() < 1e-6

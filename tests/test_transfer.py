@@ -1,0 +1,236 @@
+"""transfer_weights: validity, invariances and every awkward-mesh rule."""
+
+import numpy as np
+import pytest
+
+from meshes import body_and_garment, body_weights, grid_tube, rotation
+from usd_skin_transfer import TransferSettings, transfer_weights
+from usd_skin_transfer.errors import InputError, SkinTransferError
+from usd_skin_transfer.matching import BodySurface
+
+
+def assert_valid(result, n):
+    W = result.weights
+    assert W.shape[0] == n
+    assert np.all(np.isfinite(W)) and W.min() >= 0
+    assert np.allclose(W.sum(axis=1), 1, atol=1e-9)
+    assert (W > 0).sum(axis=1).max() <= result.max_influences
+
+
+def test_tight_garment_copies_closest_point_weights():
+    Vb, Fb, Wb, _, _ = body_and_garment()
+    Vg, Fg = grid_tube(30, 20, 0.152, 0.6, y0=0.2)
+    result = transfer_weights(Vb, Fb, Wb, Vg, Fg, TransferSettings(max_influences=4))
+    assert result.matched.all() and not result.inpainted.any()
+    # Brute force: project on every body triangle, blend the body's weights.
+    import igl
+
+    sq, face, point = igl.point_mesh_squared_distance(Vg, Vb, Fb)
+    T = Fb[face]
+    bary = igl.barycentric_coordinates(point, Vb[T[:, 0]], Vb[T[:, 1]], Vb[T[:, 2]])
+    expected = np.einsum("qk,qkj->qj", bary, Wb[T])
+    assert np.allclose(result.weights, expected, atol=1e-9)
+
+
+def test_loose_hem_is_inpainted_and_result_valid():
+    Vb, Fb, Wb, Vg, Fg = body_and_garment()
+    result = transfer_weights(Vb, Fb, Wb, Vg, Fg)
+    assert result.matched.any() and result.inpainted.any()
+    assert result.rejected_distance[result.inpainted].any()
+    assert_valid(result, len(Vg))
+    assert set(result.timings) >= {"closest_point", "laplacian", "solve", "smoothing", "influences"}
+
+
+def test_units_do_not_change_weights():
+    Vb, Fb, Wb, Vg, Fg = body_and_garment()
+    metres = transfer_weights(Vb, Fb, Wb, Vg, Fg).weights
+    centimetres = transfer_weights(Vb * 100, Fb, Wb, Vg * 100, Fg).weights
+    assert np.abs(metres - centimetres).max() < 1e-6
+
+
+def test_rigid_motion_does_not_change_weights():
+    Vb, Fb, Wb, Vg, Fg = body_and_garment()
+    R, t = rotation([1, 2, 3], 37), np.array([3.0, -1.0, 2.0])
+    before = transfer_weights(Vb, Fb, Wb, Vg, Fg).weights
+    after = transfer_weights(Vb @ R.T + t, Fb, Wb, Vg @ R.T + t, Fg).weights
+    assert np.abs(before - after).max() < 1e-6
+
+
+def test_reversed_winding_gives_the_same_weights():
+    Vb, Fb, Wb, Vg, Fg = body_and_garment()
+    before = transfer_weights(Vb, Fb, Wb, Vg, Fg)
+    after = transfer_weights(Vb, Fb, Wb, Vg, Fg[:, ::-1])
+    assert after.flipped_pieces == 1
+    assert np.abs(before.weights - after.weights).max() < 1e-9
+
+
+def test_half_flipped_faces_are_reoriented():
+    Vb, Fb, Wb, Vg, Fg = body_and_garment()
+    mixed = Fg.copy()
+    mixed[::2] = mixed[::2, ::-1]
+    before = transfer_weights(Vb, Fb, Wb, Vg, Fg)
+    after = transfer_weights(Vb, Fb, Wb, Vg, mixed)
+    assert np.array_equal(before.matched, after.matched)
+    assert np.abs(before.weights - after.weights).max() < 1e-9
+
+
+def _with_piece(Vg, Fg, Vp, Fp):
+    return np.vstack([Vg, Vp]), np.vstack([Fg, Fp + len(Vg)])
+
+
+def test_floating_button_hangs_on_the_garment():
+    Vb, Fb, Wb, Vg, Fg = body_and_garment()
+    Vp, Fp = grid_tube(8, 3, 0.01, 0.01, y0=0.5)
+    Vp[:, 0] += 0.25  # outside the shirt, beyond D from the body, closer to the shirt
+    V, F = _with_piece(Vg, Fg, Vp, Fp)
+    result = transfer_weights(Vb, Fb, Wb, V, F)
+    piece = result.islands[1]
+    assert piece.n_matched == 0 and piece.policy == "nearest-part"
+    assert_valid(result, len(V))
+    button = result.weights[len(Vg):]
+    assert np.abs(button - button.mean(axis=0)).max() < 0.05  # moves as one
+
+
+def test_flared_collar_relaxes_the_angle_test():
+    Vb, Fb, Wb, Vg, Fg = body_and_garment()
+    # A ring standing straight out of the body: normals along ±Y, 90° off the body's.
+    r = np.linspace(0.152, 0.2, 4)
+    th = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    R, TH = np.meshgrid(r, th, indexing="ij")
+    Vc = np.stack([R * np.cos(TH), np.full_like(R, 0.95), R * np.sin(TH)], -1).reshape(-1, 3)
+    Fc = []
+    for i in range(3):
+        for j in range(24):
+            a, b = i * 24 + j, i * 24 + (j + 1) % 24
+            Fc += [[a, b, a + 24], [b, b + 24, a + 24]]
+    V, F = _with_piece(Vg, Fg, Vc, np.array(Fc))
+    result = transfer_weights(Vb, Fb, Wb, V, F)
+    assert result.islands[1].policy == "relax-angle"
+    assert_valid(result, len(V))
+
+
+def test_hair_far_from_the_scalp_anchors_on_the_nearest_body_rim():
+    Vb, Fb, Wb, _, _ = body_and_garment()
+    Vh, Fh = grid_tube(20, 6, 0.3, 0.2, flare=0.2, y0=0.7)  # 15 cm and more off the body: beyond D
+    result = transfer_weights(Vb, Fb, Wb, Vh, Fh)
+    assert result.islands[0].policy == "nearest-body"
+    assert result.fallback.any() and result.inpainted.any()
+    assert_valid(result, len(Vh))
+
+
+@pytest.mark.parametrize("policy, expected", [("closest-point", "closest-point"), ("relax", "nearest-body"),
+                                              ("nearest-part", "nearest-part")])
+def test_island_policy_setting(policy, expected):
+    Vb, Fb, Wb, Vg, Fg = body_and_garment()
+    Vp, Fp = grid_tube(8, 3, 0.01, 0.01, y0=0.5)
+    Vp[:, 0] += 0.25
+    V, F = _with_piece(Vg, Fg, Vp, Fp)
+    result = transfer_weights(Vb, Fb, Wb, V, F, TransferSettings(island_policy=policy))
+    assert result.islands[1].policy == expected
+    assert_valid(result, len(V))
+
+
+def test_unreferenced_and_duplicated_points_get_weights():
+    Vb, Fb, Wb, Vg, Fg = body_and_garment()
+    stray = np.array([[0.3, 0.5, 0.0], [5.0, 5.0, 5.0]])
+    V = np.vstack([Vg, stray, Vg[:10]])  # 10 duplicates, unreferenced
+    result = transfer_weights(Vb, Fb, Wb, V, Fg)
+    assert_valid(result, len(V))
+    assert result.unreferenced[len(Vg):len(Vg) + 2].all()
+    assert np.allclose(result.weights[-10:], result.weights[:10])
+
+
+def test_unwelded_seam_is_solved_as_one_surface():
+    Vb, Fb, Wb, Vg, Fg = body_and_garment()
+    # Split the garment along one column of vertices: duplicate them and re-point half the faces.
+    seam = np.flatnonzero(np.isclose(np.arctan2(Vg[:, 2], Vg[:, 0]), 0))
+    V = np.vstack([Vg, Vg[seam]])
+    remap = np.arange(len(Vg))
+    remap[seam] = len(Vg) + np.arange(seam.size)
+    F = Fg.copy()
+    right = Vg[Fg].mean(axis=1)[:, 2] < 0
+    F[right] = remap[Fg[right]]
+    welded = transfer_weights(Vb, Fb, Wb, Vg, Fg).weights
+    split = transfer_weights(Vb, Fb, Wb, V, F).weights
+    assert np.abs(split[:len(Vg)] - welded).max() < 1e-9
+
+
+def test_zero_area_and_sliver_faces_are_survived():
+    Vb, Fb, Wb, Vg, Fg = body_and_garment()
+    F = np.vstack([Fg, [[0, 0, 1], [0, 1, 1]], [[0, 1, 2]]])
+    V = Vg.copy()
+    V[2] = V[1] + 1e-12  # sliver
+    assert_valid(transfer_weights(Vb, Fb, Wb, V, F), len(V))
+
+
+def test_garment_with_no_faces_copies_the_body():
+    Vb, Fb, Wb, Vg, _ = body_and_garment()
+    result = transfer_weights(Vb, Fb, Wb, Vg[:20], np.zeros((0, 3), int))
+    assert_valid(result, 20)
+    assert result.fallback.all()
+
+
+@pytest.mark.parametrize("scale", [1e-4, 1e4])
+def test_tiny_and_huge_garments(scale):
+    Vb, Fb, Wb, Vg, Fg = body_and_garment()
+    result = transfer_weights(Vb * scale, Fb, Wb, Vg * scale, Fg)
+    assert_valid(result, len(Vg))
+
+
+def test_garment_much_larger_than_the_body():
+    Vb, Fb, Wb, _, _ = body_and_garment()
+    Vg, Fg = grid_tube(30, 10, 3.0, 4.0, y0=-1.5)
+    result = transfer_weights(Vb, Fb, Wb, Vg, Fg)
+    assert_valid(result, len(Vg))
+
+
+def test_inpaint_mask_forces_inpainting():
+    Vb, Fb, Wb, _, _ = body_and_garment()
+    Vg, Fg = grid_tube(30, 20, 0.152, 0.6, y0=0.2)
+    mask = (Vg[:, 1] > 0.4) & (Vg[:, 1] < 0.5)
+    result = transfer_weights(Vb, Fb, Wb, Vg, Fg, inpaint_mask=mask)
+    assert np.array_equal(result.masked, mask)
+    assert not result.matched[mask].any() and result.inpainted[mask].all()
+    assert result.matched[~mask].all()
+
+
+def test_body_is_reused_across_garments():
+    Vb, Fb, Wb, Vg, Fg = body_and_garment()
+    body = BodySurface(Vb, Fb, Wb)
+    a = transfer_weights(None, None, None, Vg, Fg, body=body).weights
+    b = transfer_weights(Vb, Fb, Wb, Vg, Fg).weights
+    assert np.array_equal(a, b)
+
+
+def test_max_influences_defaults_to_the_body_maximum():
+    Vb, Fb, _, Vg, Fg = body_and_garment()
+    Wb = body_weights(Vb, n_joints=6)
+    Wb[Wb < np.sort(Wb, axis=1)[:, -2:-1]] = 0  # two influences per body vertex
+    Wb /= Wb.sum(axis=1, keepdims=True)
+    result = transfer_weights(Vb, Fb, Wb, Vg, Fg)
+    assert result.max_influences == 2
+    assert_valid(result, len(Vg))
+
+
+@pytest.mark.parametrize("bad", ["nan", "index", "shape"])
+def test_bad_garment_arrays_raise(bad):
+    Vb, Fb, Wb, Vg, Fg = body_and_garment()
+    V, F = Vg.copy(), Fg.copy()
+    if bad == "nan":
+        V[3] = np.nan
+    elif bad == "index":
+        F[0, 0] = len(V) + 5
+    else:
+        V = V[:, :2]
+    with pytest.raises(InputError):
+        transfer_weights(Vb, Fb, Wb, V, F)
+
+
+def test_bad_body_arrays_raise():
+    Vb, Fb, Wb, Vg, Fg = body_and_garment()
+    with pytest.raises(SkinTransferError):
+        transfer_weights(Vb, Fb, Wb[:-1], Vg, Fg)
+    W = Wb.copy()
+    W[0, 0] = np.inf
+    with pytest.raises(SkinTransferError):
+        transfer_weights(Vb, Fb, W, Vg, Fg)
