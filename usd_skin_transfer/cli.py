@@ -195,6 +195,8 @@ def main(argv=None):
         extra = _values(parser, args.set) if apply_api else _overrides(parser, args)
     except SystemExit as exc:  # argparse: usage error (2) or --help/--version (0)
         return exc.code if isinstance(exc.code, int) else 2
+    package = logging.getLogger(__package__)
+    saved = (list(package.handlers), package.level, package.propagate)
     progress = _configure_logging(args)
     try:
         return _run_apply_api(args, extra) if apply_api else _run_transfer(args, extra, progress)
@@ -204,6 +206,11 @@ def main(argv=None):
         print(f"{PROG}: error: internal error: {type(exc).__name__}: {exc} (rerun with --debug)",
               file=sys.stderr)
         return 1
+    finally:
+        # main() may run in-process (tests, other tools): leave logging as found.
+        package.handlers[:] = saved[0]
+        package.setLevel(saved[1])
+        package.propagate = saved[2]
 
 
 if __name__ == "__main__":
