@@ -154,3 +154,22 @@ def test_transfer_picture_is_written(tmp_path):
     rigid[:, 0] = 1.0
     path = transfer_picture(tmp_path / "limb.png", "limb", P, F, status, rigid, W, poses)
     assert path.stat().st_size > 1000 and path.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_garment_quality_pipeline_keyword_form():
+    from types import SimpleNamespace as NS
+
+    from test_poses import skeleton
+
+    paths, parents, bind = skeleton()
+    P, F, _, _ = bent_limb()
+    P = P * 0.3 + np.array([0.2, 1.0, 0.0]) - np.array([0.0, 0.3, 0.0])   # an "upper arm"
+    W = np.zeros((len(P), len(paths)))
+    W[:, 5] = 1.0                                                        # all on LeftArm
+    body = NS(points=P, triangles=F, weights=sp.csr_matrix(W))
+    q = ev.garment_quality(skeleton=NS(joints=paths, parents=parents, bind_transforms=bind),
+                           body=body, garment=NS(points=P, triangles=F),
+                           result=NS(weights=W), settings=None)
+    assert "arms_raised" in q["poses"]
+    assert q["stretch_p99"] == pytest.approx(0.0, abs=1e-9) and q["follow"] == pytest.approx(0.0, abs=1e-9)
+    assert set(q["closest_point"]) == {"stretch_p99", "stretch_p999", "follow"}

@@ -271,9 +271,16 @@ def matching_distance(garment_points, ratio=DISTANCE_RATIO):
     return ratio * float(np.linalg.norm(np.ptp(G, axis=0)))
 
 
-def garment_quality(garment_points, garment_faces, weights, body_points, body_faces,
-                    body_weights, poses, truth=None, D=None):
+def garment_quality(garment_points=None, garment_faces=None, weights=None, body_points=None,
+                    body_faces=None, body_weights=None, poses=None, truth=None, D=None, *,
+                    skeleton=None, body=None, garment=None, result=None, settings=None):
     """All metrics of one garment's weights.
+
+    Two call forms: numpy arrays (below), or the pipeline's keyword form
+    ``garment_quality(skeleton=SkeletonInfo, body=BodyArrays,
+    garment=GarmentArrays, result=TransferResult, settings=TransferSettings)``,
+    which builds the test poses itself and returns only JSON-ready numbers
+    (see :func:`pipeline_quality`).
 
     Parameters
     ----------
@@ -297,6 +304,8 @@ def garment_quality(garment_points, garment_faces, weights, body_points, body_fa
         ``error_reliable`` (floats, NaN when unavailable) and ``stretch``
         (the full :func:`stretch` dict, or None).
     """
+    if result is not None:
+        return pipeline_quality(skeleton, body, garment, result, settings)
     nan = float("nan")
     out = {"stretch_p99": nan, "stretch_p999": nan, "follow": nan, "error": nan,
            "error_reliable": nan, "stretch": None}
@@ -309,6 +318,50 @@ def garment_quality(garment_points, garment_faces, weights, body_points, body_fa
     if truth is not None:
         e = weight_error(weights, truth, unused_joints(body_weights))
         out.update(error=e["mean_l1_half"], error_reliable=e["mean_l1_half_reliable"])
+    return out
+
+
+def pipeline_quality(skeleton, body, garment, result, settings=None):
+    """Quality of a pipeline transfer, with the closest-point baseline for scale.
+
+    Parameters
+    ----------
+    skeleton : SkeletonInfo-like
+        ``joints`` (J,), ``parents`` (J,), ``bind_transforms`` (J, 4, 4).
+    body : BodyArrays-like
+        ``points`` (nb, 3), ``triangles`` (mb, 3), ``weights`` (nb, J).
+    garment : GarmentArrays-like
+        ``points`` (n, 3) in skeleton space, ``triangles`` (m, 3).
+    result : TransferResult-like
+        ``weights`` (n, J).
+    settings : TransferSettings-like, optional
+        ``max_distance_ratio`` sets D (default 0.05).
+
+    Returns
+    -------
+    dict
+        ``poses`` (names), ``stretch_p99``, ``stretch_p999``, ``follow`` and
+        ``closest_point`` (the same three for the baseline); floats, NaN/inf
+        as ``None`` so the dict is JSON-ready.
+    """
+    from .poses import test_poses
+
+    poses = test_poses(skeleton.joints, skeleton.parents, skeleton.bind_transforms)
+    ratio = getattr(settings, "max_distance_ratio", DISTANCE_RATIO)
+    D = matching_distance(garment.points, ratio)
+    keys = ("stretch_p99", "stretch_p999", "follow")
+
+    def numbers(W):
+        q = garment_quality(garment.points, garment.triangles, W, body.points, body.triangles,
+                            body.weights, poses, D=D)
+        return {k: (q[k] if np.isfinite(q[k]) else None) for k in keys}
+
+    out = {"poses": [p.name for p in poses]}
+    if not poses:
+        return out
+    out.update(numbers(result.weights))
+    out["closest_point"] = numbers(closest_point_weights(garment.points, body.points,
+                                                         body.triangles, body.weights))
     return out
 
 
@@ -374,5 +427,6 @@ def plain_method_weights(garment_points, garment_faces, body_points, body_faces,
 
 
 __all__ = ["lbs", "mesh_edges", "stretch", "follow", "closest_points", "unused_joints",
-           "weight_error", "matching_distance", "garment_quality", "closest_point_weights",
+           "weight_error", "matching_distance", "garment_quality", "pipeline_quality",
+           "closest_point_weights",
            "plain_method_weights"]
