@@ -222,3 +222,15 @@ def test_posed_garment_follows_body(tmp_path):
     gap_posed = np.linalg.norm(posed[1] - posed[0][nearest], axis=1)
     change = np.abs(gap_posed - gap_rest)[near]
     assert change.max() < 0.02, change.max()
+
+
+def test_quality_and_pictures(tmp_path):
+    path = tmp_path / "char.usda"
+    usdbuild.make_character(str(path))
+    report = transfer_stage(path, tmp_path / "out.usda", quality=True, report_dir=tmp_path / "rd")
+    quality = report.garments[0].quality
+    assert quality is not None and "follow" in quality
+    data = json.loads((tmp_path / "rd" / "report.json").read_text())
+    assert data["garments"][0]["quality"] == json.loads(json.dumps(quality))
+    pytest.importorskip("matplotlib")
+    assert (tmp_path / "rd" / "Char_Garments_Shirt.png").is_file()

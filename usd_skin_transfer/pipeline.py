@@ -93,7 +93,7 @@ def transfer_stage(stage, output=None, *, settings=None, garments=None, bodies=N
         _check_output(stage_path, output)
     usd_stage, overlay = _open(stage_path, output)
     options = dict(base=settings or DEFAULT_SETTINGS, overrides=dict(cli_overrides or {}),
-                   on_existing=on_existing, quality=quality)
+                   on_existing=on_existing, quality=quality, report_dir=report_dir)
     try:
         jobs = _compute(usd_stage, discovery.discover(usd_stage, garments=garments, bodies=bodies),
                         result, options)
@@ -182,6 +182,9 @@ def _garment(stage, plan, garment, skeleton, surfaces, options):
     if options["quality"]:
         report.quality = quality_hook(skeleton=skeleton, body=body, garment=arrays,
                                       result=transfer, settings=settings)
+    if options["report_dir"]:
+        picture_hook(options["report_dir"], skeleton=skeleton, body=body, garment=arrays,
+                     result=transfer)
     custom = {"version": __version__, "settings": dataclasses.asdict(settings)}
     binding = authoring.GarmentBinding(garment.path, plan.skeleton, tuple(skeleton.joints), indices,
                                        weights, arrays.geom_bind, body.skinning_method, custom)
@@ -225,6 +228,25 @@ def quality_hook(*, skeleton, body, garment, result, settings):
         log.warning("quality requested but evaluation.garment_quality is not implemented")
         return None
     return measure(skeleton=skeleton, body=body, garment=garment, result=result, settings=settings)
+
+
+def picture_hook(report_dir, *, skeleton, body, garment, result):
+    """PNG of one garment's transfer in ``report_dir``; skipped (logged) without matplotlib."""
+    try:
+        from . import evaluation, pictures, poses
+        test_poses = poses.test_poses(skeleton.joints, skeleton.parents, skeleton.bind_transforms)
+        if not test_poses:
+            return None
+        closest = evaluation.closest_point_weights(garment.points, body.points, body.triangles,
+                                                   body.weights)
+        name = garment.path.strip("/").replace("/", "_") + ".png"
+        return pictures.transfer_picture(
+            os.path.join(os.fspath(report_dir), name), garment.path, garment.points,
+            garment.triangles, (result.matched, result.inpainted, result.fallback), closest,
+            result.weights_csr, test_poses)
+    except ImportError as exc:
+        log.warning("no pictures in the report directory: %s", exc)
+    return None
 
 
 # --------------------------------------------------------------------------- write
