@@ -175,3 +175,16 @@ def test_on_existing_error(tmp_path, capsys):
     code, line = _error_line(capsys, [str(path), "--on-existing", "error"])
     assert code == 1 and line.startswith("usdskintransfer: error: </Char/Garments/Shirt>: is already bound")
     assert snapshot(tmp_path) == before
+
+
+def test_layer_without_permission_to_save(tmp_path):
+    case = usdbuild.write_layer_composition(tmp_path)
+    # The registry shares open layers, so the pipeline sees this flag.
+    shirt = Sdf.Layer.FindOrOpen(case.files["shirt"])
+    shirt.SetPermissionToSave(False)
+    before = snapshot(tmp_path)
+    with pytest.raises(SaveError, match=r"^</Char/Garments/Shirt>: cannot save layer .*shirt\.usda: "
+                                        r"permission to save is off"):
+        transfer_stage(case.root_layer)
+    assert snapshot(tmp_path) == before
+    assert not shirt.dirty
