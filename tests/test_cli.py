@@ -7,7 +7,7 @@ import subprocess
 import sys
 
 import pytest
-from pxr import Usd, UsdSkel
+from pxr import Sdf, Usd, UsdSkel
 
 import usdbuild
 from test_pipeline import assert_verified, snapshot
@@ -178,4 +178,6 @@ def test_installed_command(char, tmp_path):
     run = subprocess.run(["usdskintransfer", str(path), "--quiet"], capture_output=True,
                          text=True, check=False)
     assert run.returncode == 0 and run.stderr == ""
+    # The fixture's stage keeps the layer open in this process: reread what the command wrote.
+    Sdf.Layer.Find(str(path)).Reload(force=True)
     assert_verified(path, c.garments, c.skeleton)
