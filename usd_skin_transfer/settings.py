@@ -69,8 +69,10 @@ class TransferSettings:
     prune : str
         ``"smooth"`` (threshold that fades weights out) or ``"hard"`` (top-K cut).
     dirichlet_weight : float
-        Weight of the Dirichlet (−L) term against the bi-Laplacian term after the
-        mass matrix is normalised by the garment's total area (unit-free).
+        λ in Q = −λL + L (M/A)⁻¹ L, M normalised by the garment's area A so the
+        energy is unit-free. The Dirichlet term dominates at length scales above
+        about √(A/λ): 300 means about 6 % of the garment's size. Measured on the
+        cases in ``benchmarks/quality.py`` (docs/quality.md).
     island_policy : str
         Fallback for garment pieces with no matched vertex; see ``ISLAND_POLICIES``.
     solver : str
@@ -80,13 +82,13 @@ class TransferSettings:
     max_distance_ratio: float = 0.05
     max_angle: float = 30.0
     allow_flipped_normals: bool = False
-    smooth_steps: int = 10
+    smooth_steps: int = 3
     smooth_strength: float = 0.2
     smooth_reach: float = 1.0
     contact_ratio: float = 0.0
     max_influences: int = 0
     prune: str = "smooth"
-    dirichlet_weight: float = 1e-3
+    dirichlet_weight: float = 300.0
     island_policy: str = "auto"
     solver: str = "auto"
 
