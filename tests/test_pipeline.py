@@ -56,6 +56,7 @@ def test_overlay_mode(tmp_path):
     report = transfer_stage(src, out)
     assert [g.status for g in report.garments] == ["bound", "bound"]
     assert report.written == [str(out)]
+    assert [g.layer for g in report.garments] == [str(out), str(out)]
     assert snapshot(tmp_path) == {**before, "out/char.skin.usda": out.read_bytes()}
     layer = Sdf.Layer.FindOrOpen(str(out))
     assert list(layer.subLayerPaths) == ["../char.usda"]

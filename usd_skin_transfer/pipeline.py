@@ -256,7 +256,7 @@ def _write(stage, jobs, overlay, output):
     """Author, check, verify and save; returns the files replaced."""
     before = _dirty_layers(stage)
     try:
-        layers_by_garment = _author_all(stage, jobs, overlay)
+        layers_by_garment = _author_all(stage, jobs, overlay, output)
         _verify(stage, jobs)
         if overlay is not None:
             return _save_overlay(overlay, output)
@@ -268,12 +268,13 @@ def _write(stage, jobs, overlay, output):
         raise
 
 
-def _author_all(stage, jobs, overlay):
+def _author_all(stage, jobs, overlay, output):
     target = Usd.EditTarget(overlay) if overlay is not None else None
     authored = [authoring.author_binding(stage, job.binding, target) for job in jobs]
     problems = []
     for job, done in zip(jobs, authored):
-        job.report.layer = done.layer
+        # The overlay is built in a scratch layer; report the file it becomes.
+        job.report.layer = str(output) if overlay is not None else done.layer
         problems += authoring.shadowing_problems(stage, done, job.binding.skeleton)
     if problems:
         hint = "" if overlay is not None else "; write an overlay with -o instead"
