@@ -58,12 +58,7 @@ class TransferSettings:
         Gauss-Seidel smoothing sweeps over the inpainted region; 0 disables.
     smooth_strength : float
         Blend factor of one sweep: w ← (1 − s)·w + s·mean(neighbours).
-    smooth_reach : float
-        The smoothed region is the inpainted vertices plus those within
-        ``smooth_reach`` × D of them along the surface (the paper: 1).
-    contact_ratio : float
-        Vertices closer to the body than ``contact_ratio`` × D are matched
-        whatever their normals (0 keeps the paper's test everywhere).
+
     max_influences : int
         Influences kept per vertex; 0 means the body's own maximum.
     prune : str
@@ -84,8 +79,6 @@ class TransferSettings:
     allow_flipped_normals: bool = False
     smooth_steps: int = 3
     smooth_strength: float = 0.2
-    smooth_reach: float = 1.0
-    contact_ratio: float = 0.0
     max_influences: int = 0
     prune: str = "smooth"
     dirichlet_weight: float = 300.0
@@ -99,8 +92,6 @@ class TransferSettings:
             (0 <= self.max_angle <= 180, "max_angle must be within [0, 180] degrees"),
             (self.smooth_steps >= 0, "smooth_steps must be >= 0"),
             (0 <= self.smooth_strength <= 1, "smooth_strength must be within [0, 1]"),
-            (self.smooth_reach >= 0, "smooth_reach must be >= 0"),
-            (0 <= self.contact_ratio <= 1, "contact_ratio must be within [0, 1]"),
             (self.max_influences >= 0, "max_influences must be >= 0"),
             (self.prune in PRUNE_MODES, f"prune must be one of {PRUNE_MODES}"),
             (self.dirichlet_weight >= 0, "dirichlet_weight must be >= 0"),

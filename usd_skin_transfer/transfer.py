@@ -94,9 +94,7 @@ class _Solve:
         self.F_oriented, _ = cleanup.oriented_faces(F)
         self.labels, self.count = cleanup.vertex_components(F, len(V))
         normals = vertex_normals(V, self.F_oriented)
-        self.contact = settings.contact_ratio * max_distance
-        self.m = match(body, V, normals, max_distance, settings.max_angle, settings.allow_flipped_normals,
-                       self.contact)
+        self.m = match(body, V, normals, max_distance, settings.max_angle, settings.allow_flipped_normals)
         self.flipped_pieces = self._orient_pieces(normals)
         self.timings["closest_point"] = time.perf_counter() - started
         self.masked = mask & self.m["matched"]
@@ -117,7 +115,6 @@ class _Solve:
             self.m["cos"] = self.m["cos"] * sign
             normals = normals * sign[:, None]
             ok = angle_ok(self.m["cos"], normals, normals, self.settings.max_angle, self.settings.allow_flipped_normals)
-            ok |= self.m["sq_dist"] <= self.contact * self.contact
             self.m["within_angle"] = ok
             self.m["matched"] = ok & self.m["within_distance"]
         return int(flip.sum())
@@ -242,8 +239,7 @@ def transfer_weights(V_body, F_body, W_body, V_garment, F_garment, settings=None
     _anchor_unmatched_pieces(state)
     _unreferenced_weights(state)
     t0 = time.perf_counter()
-    region = smoothing.smoothing_region(state.V, state.F, state.inpainted, settings.smooth_reach * D)
-    region &= state.labels >= 0
+    region = smoothing.smoothing_region(state.V, state.F, state.inpainted, D) & (state.labels >= 0)
     W = smoothing.smooth(state.W, state.F, region, settings.smooth_steps, settings.smooth_strength)
     state.timings["smoothing"] = time.perf_counter() - t0
     t0 = time.perf_counter()
