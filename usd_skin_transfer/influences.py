@@ -13,13 +13,45 @@ import scipy.sparse as sp
 from .settings import TOLERANCES
 
 
-def _row_ranks(W):
-    """Rank (0 = largest) of each stored entry within its row; W is canonical CSR."""
-    rows = np.repeat(np.arange(W.shape[0]), np.diff(W.indptr))
-    order = np.lexsort((-W.data, rows))
-    ranks = np.empty(W.nnz, dtype=np.int64)
-    ranks[order] = np.arange(W.nnz) - W.indptr[rows[order]]
+def _row_ranks(W, min_count=0):
+    """Rank (0 = largest, ties by column) of each stored entry within its row.
+
+    Parameters
+    ----------
+    W : (n,J) scipy.sparse.csr_matrix, canonical
+    min_count : int
+        Rows with at most this many entries are not ranked (their ranks are
+        their positions): a caller that only cuts at rank ``min_count`` needs
+        no order there.
+
+    Returns
+    -------
+    rows : (nnz,) int64 array
+        Row of each stored entry.
+    ranks : (nnz,) int64 array
+    """
+    counts = np.diff(W.indptr)
+    rows = np.repeat(np.arange(W.shape[0]), counts)
+    ranks = np.arange(W.nnz) - W.indptr[rows]
+    # Rows are contiguous in CSR: rows of equal length form a dense block whose
+    # stable per-row argsort gives the order of a full lexsort at a fraction of its cost.
+    by_count = np.argsort(counts, kind="stable")
+    sorted_counts = counts[by_count]
+    lengths = np.arange(max(min_count + 1, 2), sorted_counts[-1] + 1 if counts.size else 0)
+    lows = np.searchsorted(sorted_counts, lengths, "left")
+    highs = np.searchsorted(sorted_counts, lengths, "right")
+    for c, lo, hi in zip(lengths, lows, highs):
+        if hi > lo:
+            ranks[W.indptr[by_count[lo:hi], None] + np.arange(c)] = _block_ranks(W.data, W.indptr[by_count[lo:hi]], c)
     return rows, ranks
+
+
+def _block_ranks(data, starts, c):
+    """(r,c) ranks of the ``c`` entries starting at each of ``starts`` ((r,) int)."""
+    order = np.argsort(-data[starts[:, None] + np.arange(c)], axis=1, kind="stable")
+    ranks = np.empty_like(order)
+    np.put_along_axis(ranks, order, np.arange(c)[None, :], axis=1)
+    return ranks
 
 
 def normalize_rows(W):
@@ -33,9 +65,14 @@ def normalize_rows(W):
     -------
     W : (n,J) scipy.sparse.csr_matrix, a new matrix
     """
+    W = sp.csr_matrix(W)
     sums = np.asarray(W.sum(axis=1)).ravel()
     scale = np.divide(1.0, sums, out=np.zeros_like(sums), where=sums > 0)
-    return (sp.diags(scale) @ W).tocsr()
+    # The same single product per entry as diag(scale) @ W, without a sparse matmat.
+    out = W.copy()
+    out.data = out.data * np.repeat(scale, np.diff(out.indptr))
+    out.eliminate_zeros()  # as the matmat would: an underflow is no entry
+    return out
 
 
 def limit_influences(W, max_influences, mode="smooth"):
@@ -59,7 +96,7 @@ def limit_influences(W, max_influences, mode="smooth"):
     W.eliminate_zeros()
     W = normalize_rows(W)
     W.sum_duplicates()
-    rows, ranks = _row_ranks(W)
+    rows, ranks = _row_ranks(W, max_influences)
     if mode == "smooth":
         cut = np.zeros(W.shape[0])
         at_cut = ranks == max_influences

@@ -13,6 +13,7 @@ region's boundary (a zero right-hand side has the zero solution).
 """
 
 import logging
+import time
 
 import numpy as np
 import scipy.sparse as sp
@@ -78,13 +79,15 @@ def cotangent_laplacian(V, F):
     L : (n,n) scipy.sparse.csr_matrix
         ``L[i,j] = ½ Σ cot`` of the angles opposite edge ij; rows sum to zero.
     """
-    n = V.shape[0]
-    cot, _ = _corner_cotangents(V, F)
+    return _laplacian(F, _corner_cotangents(V, F)[0], V.shape[0])
+
+
+def _laplacian(F, cot, n):
     # Corner i is opposite the edge (i+1, i+2).
     rows = np.concatenate([F[:, (i + 1) % 3] for i in range(3)])
     cols = np.concatenate([F[:, (i + 2) % 3] for i in range(3)])
     vals = 0.5 * np.concatenate([cot[:, i] for i in range(3)])
-    off = sp.coo_matrix((vals, (rows, cols)), shape=(n, n)).tocsr()
+    off = sp.csr_matrix((vals, (rows, cols)), shape=(n, n))
     off = off + off.T
     return (off - sp.diags(np.asarray(off.sum(axis=1)).ravel())).tocsr()
 
@@ -102,7 +105,10 @@ def voronoi_mass(V, F):
     mass : (n,) float64 array
         Area associated with each vertex; vertices in no face get the floor.
     """
-    cot, double_area = _corner_cotangents(V, F)
+    return _voronoi(V, F, *_corner_cotangents(V, F))
+
+
+def _voronoi(V, F, cot, double_area):
     P = V[F]
     area = 0.5 * double_area
     sq = np.stack([np.sum((P[:, (i + 2) % 3] - P[:, (i + 1) % 3]) ** 2, axis=1) for i in range(3)], axis=1)
@@ -121,8 +127,40 @@ def voronoi_mass(V, F):
     return np.maximum(mass, floor)
 
 
+class InpaintingOperator:
+    """The unit-free quadratic form Q = −λL + L M̃⁻¹ L, assembled row by row.
+
+    Only the unknown rows of Q are ever needed (Q_uu and Q_uk), so the full
+    n×n product is never formed; a row block equals the same rows of the full Q
+    bit for bit (same products, same summation order).
+
+    Parameters
+    ----------
+    V : (n,3) float64 array
+    F : (m,3) int array
+    dirichlet_weight : float
+        λ, the weight of the Dirichlet term.
+    """
+
+    def __init__(self, V, F, dirichlet_weight):
+        cot, double_area = _corner_cotangents(V, F)  # shared by L and M
+        self.L = _laplacian(F, cot, V.shape[0])
+        mass = _voronoi(V, F, cot, double_area)
+        self.normalised_inverse = sp.diags(mass.sum() / mass)
+        self.dirichlet_weight = dirichlet_weight
+        self.shape = self.L.shape
+
+    def rows(self, idx):
+        """Rows ``idx`` ((r,) int array) of Q as an (r,n) csr matrix."""
+        L_rows = self.L[idx]
+        Q = L_rows @ self.normalised_inverse @ self.L
+        if self.dirichlet_weight:
+            Q = Q - self.dirichlet_weight * L_rows
+        return Q.tocsr()
+
+
 def inpainting_operator(V, F, dirichlet_weight):
-    """Assemble the unit-free quadratic form Q = −λL + L M̃⁻¹ L.
+    """Assemble the full unit-free quadratic form Q = −λL + L M̃⁻¹ L.
 
     Parameters
     ----------
@@ -135,14 +173,9 @@ def inpainting_operator(V, F, dirichlet_weight):
     -------
     Q : (n,n) scipy.sparse.csr_matrix
         Symmetric positive semi-definite; constants are in its null space.
+        :class:`InpaintingOperator` gives the same rows without the full product.
     """
-    L = cotangent_laplacian(V, F)
-    mass = voronoi_mass(V, F)
-    normalised_inverse = sp.diags(mass.sum() / mass)
-    Q = L @ normalised_inverse @ L
-    if dirichlet_weight:
-        Q = Q - dirichlet_weight * L
-    return Q.tocsr()
+    return InpaintingOperator(V, F, dirichlet_weight).rows(np.arange(V.shape[0]))
 
 
 def unknown_regions(Q, unknown):
@@ -161,10 +194,14 @@ def unknown_regions(Q, unknown):
     idx = np.flatnonzero(unknown)
     if idx.size == 0:
         return []
-    count, labels = csgraph.connected_components(Q[idx][:, idx], directed=False)
+    return [idx[p] for p in _region_positions(Q[idx][:, idx])]
+
+
+def _region_positions(Q_uu):
+    """Components of the (u,u) graph as ascending positions, small ones batched."""
+    count, labels = csgraph.connected_components(Q_uu, directed=False)
     order = np.argsort(labels, kind="stable")
-    splits = np.flatnonzero(np.diff(labels[order])) + 1
-    groups = np.split(idx[order], splits)
+    groups = np.split(order, np.flatnonzero(np.diff(labels[order])) + 1)
     big = [g for g in groups if g.size >= _BATCH_REGION_SIZE]
     small = [g for g in groups if g.size < _BATCH_REGION_SIZE]
     if small:
@@ -177,13 +214,38 @@ def cholmod_available():
     return _cholmod is not None
 
 
+def factorize(A, solver="auto"):
+    """Factor a symmetric positive definite sparse matrix.
+
+    Parameters
+    ----------
+    A : (r,r) scipy.sparse matrix
+    solver : str
+        ``"cholmod"``, ``"scipy"`` or ``"auto"`` (CHOLMOD when installed).
+
+    Returns
+    -------
+    solve : callable
+        ``solve(B)`` with B an (r,k) scipy.sparse matrix or array, returns the
+        (r,k) float64 array X with A X = B.
+    """
+    if solver == "auto":
+        solver = "cholmod" if _cholmod is not None else "scipy"
+    if solver == "cholmod":
+        if _cholmod is None:
+            raise RuntimeError("solver 'cholmod' needs kvxopt (pip install kvxopt)")
+        return _factor_cholmod(A)
+    lu = spla.splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A", options={"SymmetricMode": True})
+    return lambda B: lu.solve(B.toarray() if sp.issparse(B) else np.asarray(B, dtype=np.float64))
+
+
 def solve_spd(A, B, solver="auto"):
     """Solve A X = B for symmetric positive definite sparse A.
 
     Parameters
     ----------
     A : (r,r) scipy.sparse matrix
-    B : (r,k) float64 array
+    B : (r,k) float64 array or scipy.sparse matrix
     solver : str
         ``"cholmod"``, ``"scipy"`` or ``"auto"`` (CHOLMOD when installed).
 
@@ -191,29 +253,31 @@ def solve_spd(A, B, solver="auto"):
     -------
     X : (r,k) float64 array
     """
-    if solver == "auto":
-        solver = "cholmod" if _cholmod is not None else "scipy"
-    if solver == "cholmod":
-        if _cholmod is None:
-            raise RuntimeError("solver 'cholmod' needs kvxopt (pip install kvxopt)")
-        return _solve_cholmod(A, B)
-    return _solve_scipy(A, B)
+    return factorize(A, solver)(B)
 
 
-def _solve_cholmod(A, B):
-    lower = sp.tril(A).tocoo()
-    S = _kv_spmatrix(lower.data, lower.row.astype(np.int64), lower.col.astype(np.int64), A.shape)
+def _kv_sparse(M):
+    M = sp.coo_matrix(M)
+    return _kv_spmatrix(M.data, M.row.astype(np.int64), M.col.astype(np.int64), M.shape)
+
+
+def _factor_cholmod(A):
+    S = _kv_sparse(sp.tril(A))
     _cholmod.options["supernodal"] = 2
     factor = _cholmod.symbolic(S)
     _cholmod.numeric(S, factor)
-    rhs = _kv_matrix(np.asfortranarray(B, dtype=np.float64))
-    _cholmod.solve(factor, rhs)
-    return np.array(rhs)
 
+    def solve(B):
+        if not sp.issparse(B):
+            rhs = _kv_matrix(np.asfortranarray(B, dtype=np.float64))
+            _cholmod.solve(factor, rhs)
+            return np.array(rhs)
+        # kvxopt's dense solve loops over the columns (one pass over L each);
+        # CHOLMOD's sparse solve takes them in blocks, and B is sparse anyway.
+        colptr, rowind, values = (np.asarray(a).ravel() for a in _cholmod.spsolve(factor, _kv_sparse(B)).CCS)
+        return sp.csc_matrix((values, rowind, colptr), shape=B.shape).toarray()
 
-def _solve_scipy(A, B):
-    lu = spla.splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A", options={"SymmetricMode": True})
-    return lu.solve(np.asarray(B, dtype=np.float64))
+    return solve
 
 
 def inpaint(Q, known_weights, unknown, solver="auto", timings=None):
@@ -221,45 +285,61 @@ def inpaint(Q, known_weights, unknown, solver="auto", timings=None):
 
     Parameters
     ----------
-    Q : (n,n) scipy.sparse.csr_matrix
-        The inpainting operator.
+    Q : (n,n) scipy.sparse.csr_matrix or InpaintingOperator
+        The inpainting operator (with the operator only the unknown rows are built).
     known_weights : (n,J) scipy.sparse.csr_matrix
         Weights of the known rows; unknown rows are ignored.
     unknown : (n,) bool array
         Rows to solve for. Every region must touch a known row.
     solver : str
     timings : dict, optional
-        Accumulates ``"factorization"`` (factor + solve) seconds.
+        Accumulates seconds under ``"laplacian"`` (the unknown rows of Q),
+        ``"factorization"`` and ``"solve"`` (right-hand sides, solves, scatter).
 
     Returns
     -------
     X : (u,J) scipy.sparse.csr_matrix
         Solved weights of the unknown rows, in ``np.flatnonzero(unknown)`` order.
     """
-    import time
-
+    timings = {} if timings is None else timings
+    clock = _Clock(timings)
     n, n_joints = known_weights.shape
     unknown_idx = np.flatnonzero(unknown)
-    position = np.full(n, -1, dtype=np.int64)
-    position[unknown_idx] = np.arange(unknown_idx.size)
+    Q_u = Q.rows(unknown_idx) if isinstance(Q, InpaintingOperator) else sp.csr_matrix(Q)[unknown_idx]
     known_only = sp.diags((~unknown).astype(np.float64)) @ known_weights
+    regions = _region_positions(Q_u[:, unknown_idx]) if unknown_idx.size else []
+    clock.lap("laplacian")
     rows, cols, vals = [], [], []
-    for region in unknown_regions(Q, unknown):
-        started = time.perf_counter()
-        Q_r = Q[region]
-        rhs = -(Q_r @ known_only)
-        active = np.unique(rhs.nonzero()[1])
+    for positions in regions:
+        Q_r = Q_u[positions]
+        rhs = -(Q_r @ known_only).tocsc()
+        rhs.eliminate_zeros()
+        active = np.flatnonzero(np.diff(rhs.indptr))  # joints non-zero on the boundary
+        clock.lap("solve")
         if active.size:
-            X = solve_spd(Q_r[:, region], rhs[:, active].toarray(), solver)
+            solve = factorize(Q_r[:, unknown_idx[positions]], solver)
+            clock.lap("factorization")
+            X = solve(rhs[:, active])
             r, c = np.nonzero(np.abs(X) > 0)
-            rows.append(position[region][r])
+            rows.append(positions[r])
             cols.append(active[c])
             vals.append(X[r, c])
-        if timings is not None:
-            timings["solve"] = timings.get("solve", 0.0) + time.perf_counter() - started
+        clock.lap("solve")
     if not rows:
         return sp.csr_matrix((unknown_idx.size, n_joints))
     return sp.csr_matrix(
         (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
         shape=(unknown_idx.size, n_joints),
     )
+
+
+class _Clock:
+    """Adds the time since the previous lap to ``timings[name]``."""
+
+    def __init__(self, timings):
+        self.timings, self.last = timings, time.perf_counter()
+
+    def lap(self, name):
+        now = time.perf_counter()
+        self.timings[name] = self.timings.get(name, 0.0) + now - self.last
+        self.last = now

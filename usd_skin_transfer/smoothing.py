@@ -35,17 +35,16 @@ def adjacency(F, n):
     A : (n,n) scipy.sparse.csr_matrix
         1 where two vertices share an edge, symmetric, zero diagonal.
     """
-    i = np.concatenate([F[:, 0], F[:, 1], F[:, 2]])
-    j = np.concatenate([F[:, 1], F[:, 2], F[:, 0]])
-    A = sp.coo_matrix((np.ones(i.size), (i, j)), shape=(n, n)).tocsr()
-    A = A + A.T
-    A.setdiag(0)
-    A.eliminate_zeros()
-    A.data[:] = 1.0
+    F = np.asarray(F, dtype=np.int64).reshape(-1, 3)
+    i = np.concatenate([F[:, 0], F[:, 1], F[:, 2], F[:, 1], F[:, 2], F[:, 0]])
+    j = np.concatenate([F[:, 1], F[:, 2], F[:, 0], F[:, 0], F[:, 1], F[:, 2]])
+    edge = i != j  # collapsed faces: no self loops
+    A = sp.csr_matrix((np.ones(int(edge.sum())), (i[edge], j[edge])), shape=(n, n))
+    A.data[:] = 1.0  # coo -> csr summed the edges two faces share
     return A
 
 
-def smoothing_region(V, F, seeds, max_distance):
+def smoothing_region(V, F, seeds, max_distance, adjacency_matrix=None):
     """Vertices within edge-path distance ``max_distance`` of any seed.
 
     Parameters
@@ -55,6 +54,8 @@ def smoothing_region(V, F, seeds, max_distance):
     seeds : (n,) bool array
         Inpainted vertices.
     max_distance : float
+    adjacency_matrix : (n,n) scipy.sparse.csr_matrix, optional
+        :func:`adjacency` of ``F``, when the caller already has it.
 
     Returns
     -------
@@ -63,10 +64,11 @@ def smoothing_region(V, F, seeds, max_distance):
     region = seeds.copy()
     if not seeds.any() or max_distance <= 0:
         return region
-    A = adjacency(F, len(V)).tocoo()
-    lengths = np.linalg.norm(V[A.row] - V[A.col], axis=1)
+    A = adjacency(F, len(V)) if adjacency_matrix is None else adjacency_matrix
+    rows = np.repeat(np.arange(A.shape[0]), np.diff(A.indptr))
+    lengths = np.linalg.norm(V[rows] - V[A.indices], axis=1)
     # Zero-length edges (duplicated points) would be dropped as "no edge" by csgraph.
-    graph = sp.csr_matrix((np.maximum(lengths, 1e-300), (A.row, A.col)), shape=A.shape)
+    graph = sp.csr_matrix((np.maximum(lengths, 1e-300), A.indices, A.indptr), shape=A.shape)
     dist = csgraph.dijkstra(graph, indices=np.flatnonzero(seeds), min_only=True, limit=max_distance)
     region |= np.isfinite(dist)
     return region
@@ -115,7 +117,7 @@ else:  # pragma: no cover
     _gauss_seidel_compiled = gauss_seidel_python
 
 
-def smooth(weights, F, region, steps, strength, kernel=None):
+def smooth(weights, F, region, steps, strength, kernel=None, adjacency_matrix=None):
     """Smooth the weights of the ``region`` rows; the input is not modified.
 
     Parameters
@@ -128,47 +130,87 @@ def smooth(weights, F, region, steps, strength, kernel=None):
     kernel : callable, optional
         Sweep implementation (defaults to the compiled one); tests pass
         :func:`gauss_seidel_python` to cross-check.
+    adjacency_matrix : (n,n) scipy.sparse.csr_matrix, optional
+        :func:`adjacency` of ``F``, when the caller already has it.
 
     Returns
     -------
     smoothed : (n,J) scipy.sparse.csr_matrix
-        A new matrix; rows outside ``region`` are unchanged.
+        A new matrix; rows outside ``region`` are unchanged (explicit zeros dropped).
     """
     if steps <= 0 or not region.any():
         return weights
     kernel = kernel or _gauss_seidel_compiled
+    weights = _canonical(weights)
     n = weights.shape[0]
-    A = adjacency(F, n)
+    A = adjacency(F, n) if adjacency_matrix is None else adjacency_matrix
     region_idx = np.flatnonzero(region)
-    touched = np.zeros(n, dtype=bool)
-    touched[region_idx] = True
-    touched[A[region_idx].indices] = True
+    starts, ends = A.indptr[region_idx], A.indptr[region_idx + 1]
+    neighbours = A.indices[_ranges(starts, ends)]
+    touched = region.copy()
+    touched[neighbours] = True
     rows = np.flatnonzero(touched)
     local = np.full(n, -1, dtype=np.int64)
     local[rows] = np.arange(rows.size)
     block = weights[rows]
     active = np.unique(block.indices)
     dense = np.ascontiguousarray(block[:, active].toarray())
-    sub = A[region_idx][:, rows].tocsr()  # neighbours of region rows, local column ids
-    # Local adjacency with one row per touched vertex; untouched-by-sweep rows have no entries.
-    indptr = np.zeros(rows.size + 1, dtype=np.int64)
+    del block
+    # Local adjacency with one row per touched vertex; rows outside the region
+    # have no entries. Neighbour order is kept, so the sums are bit-identical.
+    order = local[region_idx]
     counts = np.zeros(rows.size, dtype=np.int64)
-    counts[local[region_idx]] = np.diff(sub.indptr)
-    indptr[1:] = np.cumsum(counts)
-    indices = np.empty(indptr[-1], dtype=np.int64)
-    for_order = local[region_idx]
-    # region_idx is sorted, so sub rows are in the same order as for_order.
-    starts = indptr[for_order]
-    lengths = np.diff(sub.indptr)
-    flat_pos = np.repeat(starts - sub.indptr[:-1], lengths) + np.arange(sub.indices.size)
-    indices[flat_pos] = sub.indices
-    kernel(dense, for_order, indptr, indices, int(steps), float(strength))
-    replaced = sp.csr_matrix(
-        (dense[local[region_idx]].ravel(),
-         (np.repeat(region_idx, active.size), np.tile(active, region_idx.size))),
-        shape=weights.shape,
-    )
-    keep = sp.diags((~region).astype(np.float64)) @ weights
-    result = (keep + replaced).tocsr()
-    result.eliminate_zeros()
-    return result
+    counts[order] = ends - starts
+    indptr = np.concatenate([[0], np.cumsum(counts)])
+    indices = local[neighbours]  # region rows are ascending, so already in indptr order
+    kernel(dense, order, indptr, indices, int(steps), float(strength))
+    return _replace_rows(weights, region, dense[order], active)
+
+
+def _canonical(W):
+    W = sp.csr_matrix(W)
+    if not W.has_canonical_format:
+        W = W.copy()
+        W.sum_duplicates()
+    return W
+
+
+def _ranges(starts, ends):
+    """Concatenation of ``arange(s, e)`` for each pair ((r,) int arrays)."""
+    lengths = ends - starts
+    offsets = np.repeat(starts - np.concatenate([[0], np.cumsum(lengths)[:-1]]), lengths)
+    return offsets + np.arange(int(lengths.sum()))
+
+
+def _replace_rows(W, region, values, columns):
+    """Copy of canonical csr ``W`` with the ``region`` rows set to dense ``values``.
+
+    Parameters
+    ----------
+    W : (n,J) scipy.sparse.csr_matrix, canonical
+    region : (n,) bool array
+    values : (r,a) float64 array
+        New rows, one per region row in ascending order, for ``columns``.
+    columns : (a,) int array, ascending
+
+    Returns
+    -------
+    W : (n,J) scipy.sparse.csr_matrix, canonical, without explicit zeros
+    """
+    n = W.shape[0]
+    entry_rows = np.repeat(np.arange(n), np.diff(W.indptr))
+    keep = ~region[entry_rows] & (W.data != 0)
+    nonzero = values != 0
+    counts = np.bincount(entry_rows[keep], minlength=n)
+    counts[region] = nonzero.sum(axis=1)
+    indptr = np.concatenate([[0], np.cumsum(counts)])
+    data = np.empty(indptr[-1])
+    indices = np.empty(indptr[-1], dtype=W.indices.dtype)
+    # Each row comes from one side only, so both sides go straight to their slots.
+    target = _ranges(indptr[:-1][~region], indptr[:-1][~region] + counts[~region])
+    data[target], indices[target] = W.data[keep], W.indices[keep]
+    region_rows = np.flatnonzero(region)
+    target = _ranges(indptr[region_rows], indptr[region_rows + 1])
+    data[target] = values[nonzero]
+    indices[target] = np.broadcast_to(columns, values.shape)[nonzero]
+    return sp.csr_matrix((data, indices, indptr), shape=W.shape)
