@@ -132,7 +132,7 @@ class _Solve:
         """Inpaint the unknown vertices of the given pieces."""
         if not hasattr(self, "Q"):
             started = time.perf_counter()
-            self.Q = inpainting.inpainting_operator(self.V, self.F, self.settings.dirichlet_weight)
+            self.Q = inpainting.InpaintingOperator(self.V, self.F, self.settings.dirichlet_weight)
             self.timings["laplacian"] = time.perf_counter() - started
         in_pieces = np.isin(self.labels, list(piece_ids)) if piece_ids else np.zeros(len(self.V), bool)
         unknown = in_pieces & ~self.known
@@ -239,8 +239,9 @@ def transfer_weights(V_body, F_body, W_body, V_garment, F_garment, settings=None
     _anchor_unmatched_pieces(state)
     _unreferenced_weights(state)
     t0 = time.perf_counter()
-    region = smoothing.smoothing_region(state.V, state.F, state.inpainted, D) & (state.labels >= 0)
-    W = smoothing.smooth(state.W, state.F, region, settings.smooth_steps, settings.smooth_strength)
+    A = smoothing.adjacency(state.F, len(state.V))
+    region = smoothing.smoothing_region(state.V, state.F, state.inpainted, D, adjacency_matrix=A) & (state.labels >= 0)
+    W = smoothing.smooth(state.W, state.F, region, settings.smooth_steps, settings.smooth_strength, adjacency_matrix=A)
     state.timings["smoothing"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     K = settings.max_influences or body.max_influences
