@@ -1,0 +1,165 @@
+"""Awkward garments as tiny stages: each gets a valid, verified binding."""
+
+import numpy as np
+import pytest
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
+
+import usdbuild
+from test_pipeline import assert_verified
+from usd_skin_transfer import transfer_stage
+
+SKEL = "/Char/Skel"
+GARMENT = "/Char/Garments/Piece"
+
+
+def _triangles(counts, indices):
+    """Quads of a usdbuild tube as triangles: (m,3)."""
+    out, at = [], 0
+    for c in counts:
+        poly = indices[at:at + c]
+        out += [[poly[0], poly[k], poly[k + 1]] for k in range(1, c - 1)]
+        at += c
+    return np.array(out)
+
+
+def _tube(index=0, start=(0, 1.0, 0), end=(0, 1.45, 0), radius=None, n_around=16, n_rings=5):
+    radius = 0.17 + 0.01 * index if radius is None else radius
+    P, counts, indices = usdbuild.tube(start, end, radius, n_around=n_around, n_rings=n_rings)
+    return np.asarray(P, float), np.asarray(counts), np.asarray(indices)
+
+
+def unreferenced_points():
+    P, c, i = _tube()
+    return np.vstack([P, [[0.5, 1.2, 0.0], [0.0, 3.0, 0.0]]]), c, i
+
+
+def duplicated_points():
+    P, c, i = _tube()
+    return np.vstack([P, P[:8]]), c, i
+
+
+def degenerate_faces():
+    P, c, i = _tube()
+    P = P.copy()
+    P[1] = P[0] + 1e-9  # a sliver
+    return P, np.concatenate([c, [3, 3]]), np.concatenate([i, [0, 0, 1, 2, 2, 2]])
+
+
+def non_manifold_edge():
+    P, c, i = _tube()
+    fin = P[i[0]] + [0.0, 0.0, 0.05]
+    n = len(P)
+    return np.vstack([P, [fin]]), np.concatenate([c, [3]]), np.concatenate([i, [i[0], i[1], n]])
+
+
+def mixed_polygons():
+    P, c, i = _tube()
+    T = _triangles(c, i)
+    tris, quads = T[: len(T) // 2], i.reshape(-1, 4)[len(T) // 4:]
+    pentagon = [quads[0][0], quads[0][1], quads[0][2], quads[0][3]]
+    counts = [3] * len(tris) + [4] * (len(quads) - 1) + [5]
+    centre = len(P)
+    P = np.vstack([P, P[pentagon].mean(axis=0)])
+    indices = list(tris.ravel()) + list(quads[1:].ravel()) + pentagon[:3] + [centre, pentagon[3]]
+    return P, np.array(counts), np.array(indices)
+
+
+def half_flipped():
+    P, c, i = _tube()
+    q = i.reshape(-1, 4).copy()
+    q[::2] = q[::2, ::-1]
+    return P, c, q.ravel()
+
+
+def tiny_button():
+    P, c, i = _tube(radius=0.002, start=(0.0, 1.2, 0.17), end=(0.0, 1.202, 0.17), n_around=6, n_rings=2)
+    return P, c, i
+
+
+def huge_cape():
+    return _tube(radius=1.5, start=(0, -1.0, 0), end=(0, 3.0, 0), n_around=24, n_rings=8)
+
+
+def with_floating_piece():
+    P, c, i = _tube()
+    B, bc, bi = _tube(radius=0.01, start=(0.3, 1.2, 0.0), end=(0.3, 1.21, 0.0), n_around=6, n_rings=2)
+    return np.vstack([P, B]), np.concatenate([c, bc]), np.concatenate([i, bi + len(P)])
+
+
+def flared_collar():
+    P, c, i = _tube()
+    r = np.linspace(0.19, 0.30, 3)
+    th = np.linspace(0, 2 * np.pi, 16, endpoint=False)
+    R, TH = np.meshgrid(r, th, indexing="ij")
+    ring = np.stack([R * np.cos(TH), np.full_like(R, 1.47), R * np.sin(TH)], -1).reshape(-1, 3)
+    quads = [[a * 16 + j, a * 16 + (j + 1) % 16, (a + 1) * 16 + (j + 1) % 16, (a + 1) * 16 + j]
+             for a in range(2) for j in range(16)]
+    return (np.vstack([P, ring]), np.concatenate([c, [4] * len(quads)]),
+            np.concatenate([i, np.array(quads).ravel() + len(P)]))
+
+
+CASES = [unreferenced_points, duplicated_points, degenerate_faces, non_manifold_edge, mixed_polygons,
+         half_flipped, tiny_button, huge_cape, with_floating_piece, flared_collar]
+
+
+@pytest.mark.parametrize("make", CASES, ids=[f.__name__ for f in CASES])
+def test_awkward_garment_gets_a_valid_binding(tmp_path, make):
+    path = tmp_path / "char.usda"
+    c = usdbuild.make_character(str(path), garments=())
+    P, counts, indices = make()
+    usdbuild.add_garment(c.stage, GARMENT, P, counts, indices, skeleton=SKEL)
+    c.stage.GetRootLayer().Save()
+    out = tmp_path / "out.usda"
+    report = transfer_stage(path, out)
+    assert [g.status for g in report.garments] == ["bound"]
+    stage = assert_verified(out, (GARMENT,), SKEL)
+    weights = np.asarray(UsdSkel.BindingAPI(stage.GetPrimAtPath(GARMENT)).GetJointWeightsPrimvar().Get())
+    K = report.garments[0].influences
+    assert weights.size == len(P) * K
+    assert np.allclose(weights.reshape(len(P), K).sum(axis=1), 1, atol=1e-5)
+
+
+def _scaled_copy(src, dst, factor):
+    """The same character authored in other units: points and joint translations × factor."""
+    layer = Sdf.Layer.FindOrOpen(str(src))
+    copy = Sdf.Layer.CreateNew(str(dst))
+    copy.TransferContent(layer)
+    stage = Usd.Stage.Open(copy)
+    for prim in stage.Traverse():
+        if prim.IsA(UsdGeom.Mesh):
+            attr = UsdGeom.Mesh(prim).GetPointsAttr()
+            attr.Set(Vt.Vec3fArray.FromNumpy(np.asarray(attr.Get(), np.float32) * factor))
+        if prim.IsA(UsdSkel.Skeleton):
+            skel = UsdSkel.Skeleton(prim)
+            for attr in (skel.GetBindTransformsAttr(), skel.GetRestTransformsAttr()):
+                M = np.asarray(attr.Get(), np.float64).copy()
+                M[:, 3, :3] *= factor
+                attr.Set(Vt.Matrix4dArray.FromNumpy(M))
+    UsdGeom.SetStageMetersPerUnit(stage, UsdGeom.GetStageMetersPerUnit(stage) / factor)
+    copy.Save()
+
+
+def _weights(out, garment):
+    stage = Usd.Stage.Open(str(out))
+    return np.asarray(UsdSkel.BindingAPI(stage.GetPrimAtPath(garment)).GetJointWeightsPrimvar().Get())
+
+
+def test_centimetres_and_metres_give_the_same_weights(tmp_path):
+    path = tmp_path / "m.usda"
+    c = usdbuild.make_character(str(path), garments=("Shirt",))
+    P, counts, indices = flared_collar()
+    usdbuild.add_garment(c.stage, GARMENT, P, counts, indices, skeleton=SKEL)
+    c.stage.GetRootLayer().Save()
+    _scaled_copy(path, tmp_path / "cm.usda", 100.0)
+    unset = Sdf.Layer.FindOrOpen(str(tmp_path / "cm.usda"))
+    unset.Export(str(tmp_path / "cm_unset.usda"))
+    bare = Sdf.Layer.FindOrOpen(str(tmp_path / "cm_unset.usda"))
+    bare.ClearCustomLayerData()
+    bare.pseudoRoot.ClearInfo("metersPerUnit")
+    bare.Save()
+    transfer_stage(path, tmp_path / "m.out.usda")
+    for name in ("cm", "cm_unset"):
+        transfer_stage(tmp_path / f"{name}.usda", tmp_path / f"{name}.out.usda")
+        for garment in (c.garments[0], GARMENT):
+            assert np.abs(_weights(tmp_path / "m.out.usda", garment)
+                          - _weights(tmp_path / f"{name}.out.usda", garment)).max() < 1e-6

@@ -1,0 +1,94 @@
+"""Broken input as tiny stages: exit 1, one line naming the prim, no file touched, both modes."""
+
+import numpy as np
+import pytest
+from pxr import Sdf, Usd, UsdGeom, UsdSkel, Vt
+
+import usdbuild
+from test_pipeline import snapshot
+from usd_skin_transfer.cli import main
+
+MODES = pytest.mark.parametrize("overlay", [False, True], ids=["in-place", "overlay"])
+
+
+def _garment(stage):
+    return UsdGeom.Mesh(stage.GetPrimAtPath("/Char/Garments/Shirt"))
+
+
+def _body(stage):
+    return UsdSkel.BindingAPI(stage.GetPrimAtPath("/Char/Body/Torso"))
+
+
+def nan_points(stage):
+    attr = _garment(stage).GetPointsAttr()
+    P = np.asarray(attr.Get(), np.float32).copy()
+    P[3] = np.nan
+    attr.Set(Vt.Vec3fArray.FromNumpy(P))
+    return "/Char/Garments/Shirt"
+
+
+def infinite_points(stage):
+    attr = _garment(stage).GetPointsAttr()
+    P = np.asarray(attr.Get(), np.float32).copy()
+    P[0, 1] = np.inf
+    attr.Set(Vt.Vec3fArray.FromNumpy(P))
+    return "/Char/Garments/Shirt"
+
+
+def face_index_out_of_range(stage):
+    attr = _garment(stage).GetFaceVertexIndicesAttr()
+    idx = np.asarray(attr.Get()).copy()
+    idx[5] = 10_000
+    attr.Set(Vt.IntArray.FromNumpy(idx))
+    return "/Char/Garments/Shirt"
+
+
+def counts_do_not_add_up(stage):
+    attr = _garment(stage).GetFaceVertexCountsAttr()
+    counts = np.asarray(attr.Get()).copy()
+    counts[0] += 1
+    attr.Set(Vt.IntArray.FromNumpy(counts))
+    return "/Char/Garments/Shirt"
+
+
+def body_joint_index_outside_skeleton(stage):
+    pv = _body(stage).GetJointIndicesPrimvar()
+    idx = np.asarray(pv.Get()).copy()
+    idx[7] = 99
+    pv.Set(Vt.IntArray.FromNumpy(idx))
+    return "/Char/Body/Torso"
+
+
+def body_weights_wrong_length(stage):
+    pv = _body(stage).GetJointWeightsPrimvar()
+    w = np.asarray(pv.Get())[:-4]
+    pv.Set(Vt.FloatArray.FromNumpy(w))
+    return "/Char/Body/Torso"
+
+
+def body_skeleton_target_missing(stage):
+    _body(stage).GetSkeletonRel().SetTargets([Sdf.Path("/Char/NoSuchSkeleton")])
+    return "/Char/Garments/Shirt"
+
+
+BROKEN = [nan_points, infinite_points, face_index_out_of_range, counts_do_not_add_up,
+          body_joint_index_outside_skeleton, body_weights_wrong_length, body_skeleton_target_missing]
+
+
+@MODES
+@pytest.mark.parametrize("break_it", BROKEN, ids=[f.__name__ for f in BROKEN])
+def test_broken_input_is_refused_and_nothing_written(tmp_path, capsys, overlay, break_it):
+    path = tmp_path / "char.usda"
+    c = usdbuild.make_character(str(path), garments=("Shirt", "Coat"))
+    prim = break_it(c.stage)
+    c.stage.GetRootLayer().Save()
+    before = snapshot(tmp_path)
+    out = tmp_path / "out.usda"
+    argv = [str(path)] + (["-o", str(out)] if overlay else [])
+    assert main(argv) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    errors = [line for line in err if line.startswith("usdskintransfer: error:")]
+    assert len(errors) == 1 and f"<{prim}>" in errors[0], err
+    assert "Traceback" not in "\n".join(err)
+    assert snapshot(tmp_path) == before
+    assert not out.exists()
