@@ -36,8 +36,9 @@ sys.path[:0] = [str(Path(__file__).resolve().parent), str(Path(__file__).resolve
 import numpy as np  # noqa: E402
 
 import _cases  # noqa: E402
-from usd_skin_transfer import evaluation as ev  # noqa: E402
-from usd_skin_transfer.poses import body_frame, find_roles, test_poses  # noqa: E402
+from usd_skin_transfer import baselines, evaluation as ev  # noqa: E402
+from usd_skin_transfer.poses import body_frame, test_poses  # noqa: E402
+from usd_skin_transfer.skeleton_roles import find_roles  # noqa: E402
 
 METHODS = ("ours", "closest", "plain", "author")
 METRICS = ("stretch_p99", "stretch_p999", "follow", "error", "error_reliable")
@@ -99,8 +100,8 @@ def garment_row(case, garment, poses, ours, body_surface):
         except Exception as exc:  # noqa: BLE001 - one failing garment must not stop the table
             extra["ours_failure"] = f"{type(exc).__name__}: {exc}"
     extra["ours_seconds"] = time.perf_counter() - t0
-    weights["closest"] = ev.closest_point_weights(garment.points, b.points, b.faces, b.weights)
-    weights["plain"], info = ev.plain_method_weights(garment.points, garment.faces,
+    weights["closest"] = baselines.closest_point_weights(garment.points, b.points, b.faces, b.weights)
+    weights["plain"], info = baselines.plain_method_weights(garment.points, garment.faces,
                                                      b.points, b.faces, b.weights)
     extra["plain_failure"] = info["failure"]
     weights["author"] = truth

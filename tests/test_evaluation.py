@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from usd_skin_transfer import evaluation as ev
+from usd_skin_transfer import baselines, evaluation as ev
 from usd_skin_transfer.poses import Pose, rotation_about
 
 
@@ -99,7 +99,7 @@ def test_weight_error():
 def test_closest_point_weights_copy_the_body():
     P, F, W, _ = bent_limb()
     G = P + 0.001 * vertex_normals(P, F)
-    assert np.allclose(ev.closest_point_weights(G, P, F, sp.csr_matrix(W)), W, atol=1e-6)
+    assert np.allclose(baselines.closest_point_weights(G, P, F, sp.csr_matrix(W)), W, atol=1e-6)
 
 
 def test_plain_method_on_a_partly_matched_garment():
@@ -107,7 +107,7 @@ def test_plain_method_on_a_partly_matched_garment():
     G = P + 0.001 * vertex_normals(P, F)
     far = (G[:, 1] > 0.9) & (G[:, 1] < 1.1)
     G[far] *= np.array([3.0, 1.0, 3.0])                    # a bulge that cannot match
-    weights, info = ev.plain_method_weights(G, F, P, F, W)
+    weights, info = baselines.plain_method_weights(G, F, P, F, W)
     assert info["failure"] is None and not info["matched"][far].any()
     assert np.allclose(weights.sum(axis=1), 1.0)
     assert weights[far, 1].min() > 0.05 and weights[far, 0].min() > 0.05   # inpainted blend
@@ -116,7 +116,7 @@ def test_plain_method_on_a_partly_matched_garment():
 def test_plain_method_reports_failure_instead_of_crashing():
     P, F, W, _ = bent_limb()
     G = P * np.array([5.0, 1.0, 5.0])                      # nothing matches at all
-    weights, info = ev.plain_method_weights(G, F, P, F, W)
+    weights, info = baselines.plain_method_weights(G, F, P, F, W)
     assert weights is None and info["failure"]
 
 
@@ -133,7 +133,7 @@ def test_plain_method_reports_an_unmatched_island():
     P, F, W, _ = bent_limb()
     G = P + 0.001 * vertex_normals(P, F)
     far = P + np.array([3.0, 0.0, 0.0])                    # a second piece, far from the body
-    weights, info = ev.plain_method_weights(np.vstack([G, far]), np.vstack([F, F + len(P)]), P, F, W)
+    weights, info = baselines.plain_method_weights(np.vstack([G, far]), np.vstack([F, F + len(P)]), P, F, W)
     assert weights is None and info["failure"]
 
 

@@ -5,6 +5,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from usd_skin_transfer import geometry
+from usd_skin_transfer.matching import vertex_normals
 from usd_skin_transfer.errors import MeshError
 
 
@@ -78,12 +79,13 @@ def test_transform_points_row_vector():
 def test_flip_winding_and_normals():
     pts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], float)
     tris = np.array([[0, 1, 2]])
-    np.testing.assert_allclose(geometry.face_normals(pts, tris), [[0, 0, 1]])
-    np.testing.assert_allclose(geometry.vertex_normals(pts, geometry.flip_winding(tris)),
+    # Normals live in matching.vertex_normals (geometry's duplicate was removed).
+    np.testing.assert_allclose(vertex_normals(pts, tris), [[0, 0, 1]] * 3)
+    np.testing.assert_allclose(vertex_normals(pts, geometry.flip_winding(tris)),
                                [[0, 0, -1]] * 3)
 
 
 def test_vertex_normals_unused_point_is_zero():
     pts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [5, 5, 5]], float)
-    n = geometry.vertex_normals(pts, [[0, 1, 2]])
+    n = vertex_normals(pts, np.array([[0, 1, 2]]))
     np.testing.assert_allclose(n[3], 0)

@@ -7,7 +7,7 @@ import scipy.sparse
 from pxr import Usd, UsdGeom, UsdSkel, Vt
 
 import usdbuild as ub
-from usd_skin_transfer import geometry, meshdata
+from usd_skin_transfer import meshdata
 from usd_skin_transfer.discovery import discover
 from usd_skin_transfer.errors import BindingError, MeshError
 
@@ -26,7 +26,8 @@ def _dense(points, joints=len(ub.JOINTS)):
 
 
 def _outward(points, triangles, centre):
-    n = geometry.face_normals(points, triangles)
+    corners = points[triangles]
+    n = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])  # face normals
     c = points[triangles].mean(axis=1) - centre
     c[:, 1] = 0          # tubes are vertical: compare against the radial direction
     return np.einsum("ij,ij->i", n, c) > 0

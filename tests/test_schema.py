@@ -47,6 +47,9 @@ def _load_schema():
 schema = _load_schema()
 SchemaError = schema.SchemaError
 SettingsError = schema.SettingsError
+# apply_api_to_file lives in schema_authoring, which importing schema has loaded.
+schema_authoring = sys.modules["usd_skin_transfer.schema_authoring"]
+InputError = sys.modules["usd_skin_transfer.errors"].InputError
 
 GARMENTS, TOPS, SHIRT = "/Char/Garments", "/Char/Garments/Tops", "/Char/Garments/Tops/Shirt"
 PANTS, BODY = "/Char/Garments/Pants", "/Char/Body"
@@ -505,7 +508,7 @@ def test_apply_api_to_file_saves_the_root_layer(tmp_path, suffix):
     stage = _stage()  # keep alive while its root layer is exported
     stage.GetRootLayer().Export(str(path))
     crate_before = Sdf.FileFormat.FindById("usdc").CanRead(str(path))
-    saved = schema.apply_api_to_file(path, [TOPS], {"maxAngle": "15", "exclude": "1"})
+    saved = schema_authoring.apply_api_to_file(path, [TOPS], {"maxAngle": "15", "exclude": "1"})
     assert [Path(p).resolve() for p in saved] == [path.resolve()]
     assert sorted(os.listdir(tmp_path)) == [path.name]  # no temp file left behind
     assert Sdf.FileFormat.FindById("usdc").CanRead(str(path)) == crate_before
@@ -521,7 +524,7 @@ def test_apply_api_to_file_errors_leave_the_file_alone(tmp_path):
     stage.GetRootLayer().Export(str(path))
     before = path.read_bytes()
     with pytest.raises(SchemaError):
-        schema.apply_api_to_file(path, [TOPS], {"maxAngle": "999"})
+        schema_authoring.apply_api_to_file(path, [TOPS], {"maxAngle": "999"})
     assert path.read_bytes() == before
-    with pytest.raises(schema.InputError, match="no such file"):
-        schema.apply_api_to_file(tmp_path / "missing.usda", [TOPS], {})
+    with pytest.raises(InputError, match="no such file"):
+        schema_authoring.apply_api_to_file(tmp_path / "missing.usda", [TOPS], {})

@@ -173,10 +173,10 @@ def _summaries(report, args, progress, summary_line):
 
 
 def _run_apply_api(args, values):
-    from . import schema
+    from .schema_authoring import apply_api_to_file
 
     try:
-        saved = schema.apply_api_to_file(args.stage, args.prims, values)
+        saved = apply_api_to_file(args.stage, args.prims, values)
     except SkinTransferError as exc:
         return _fail(exc, args)
     if not args.quiet:

@@ -1,4 +1,4 @@
-"""Quality metrics for transferred weights, and the two baselines they are compared with.
+"""Quality metrics for transferred weights.
 
 Metrics (all computed by deforming with linear blend skinning in test poses):
 
@@ -10,16 +10,17 @@ Metrics (all computed by deforming with linear blend skinning in test poses):
   the body;
 * **weight error** — half the L1 distance to the author's weights, per vertex.
 
-Baselines: :func:`closest_point_weights` (copy the body's weights at the
-closest surface point) and :func:`plain_method_weights` (the paper's method
-with its sample's defaults, no fallbacks, via :mod:`usd_skin_transfer.reference`).
+The baselines they are compared with live in :mod:`usd_skin_transfer.baselines`.
 """
 
 import logging
 
-import igl
 import numpy as np
 import scipy.sparse as sp
+
+from . import baselines
+from .geometry import mesh_edges
+from .reference import interpolate_barycentric, reference_closest_point
 
 log = logging.getLogger(__name__)
 
@@ -60,26 +61,6 @@ def lbs(points, weights, skinning_transforms):
     out = np.zeros((len(Ph), 3))
     np.add.at(out, rows, vals[:, None] * moved)
     return out
-
-
-def mesh_edges(faces):
-    """Unique undirected edges of a triangle mesh.
-
-    Parameters
-    ----------
-    faces : (m, 3) int array
-
-    Returns
-    -------
-    edges : (E, 2) int64 array
-        Sorted vertex pairs.
-    face_edges : (m, 3) int64 array
-        Index into ``edges`` of the edges (v0 v1, v1 v2, v2 v0) of each face.
-    """
-    F = np.asarray(faces, dtype=np.int64)
-    half = np.sort(np.stack([F, np.roll(F, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
-    edges, inverse = np.unique(half, axis=0, return_inverse=True)
-    return edges, inverse.reshape(-1, 3)
 
 
 def stretch(points, faces, weights, poses):
@@ -127,49 +108,6 @@ def _percentiles(values, qs):
     return tuple(float(v) for v in np.percentile(values, qs))
 
 
-def _as_mesh(points, faces):
-    """Contiguous float64 / int64 copies for igl."""
-    return (np.ascontiguousarray(points, dtype=np.float64),
-            np.ascontiguousarray(faces, dtype=np.int64))
-
-
-def closest_points(query, body_points, body_faces):
-    """Closest body surface point of every query point.
-
-    Parameters
-    ----------
-    query : (n, 3) float array
-    body_points : (nb, 3) float array
-    body_faces : (mb, 3) int array
-
-    Returns
-    -------
-    distance : (n,) float64 array
-    triangle : (n,) int64 array
-        Body face index.
-    bary : (n, 3) float64 array
-        Barycentric coordinates in that face.
-    """
-    V, F = _as_mesh(body_points, body_faces)
-    Q = np.ascontiguousarray(query, dtype=np.float64)
-    sqrD, tri, C = igl.point_mesh_squared_distance(Q, V, F)
-    tri = np.asarray(tri, dtype=np.int64)
-    T = F[tri]
-    bary = igl.barycentric_coordinates(np.ascontiguousarray(C), V[T[:, 0]], V[T[:, 1]], V[T[:, 2]])
-    return np.sqrt(np.maximum(sqrD, 0.0)), tri, np.asarray(bary).reshape(-1, 3)
-
-
-def _interpolate(values, faces, triangle, bary):
-    """Barycentric interpolation of per-vertex rows at surface points; (n, k) dense."""
-    F = np.asarray(faces, dtype=np.int64)[triangle]
-    out = 0.0
-    for c in range(3):
-        rows = values[F[:, c]]
-        rows = rows.toarray() if sp.issparse(rows) else np.asarray(rows, dtype=np.float64)
-        out = out + bary[:, c:c + 1] * rows
-    return out
-
-
 def follow(garment_points, garment_weights, body_points, body_faces, body_weights, poses, D):
     """How well garment points near the body keep their distance to it when posed.
 
@@ -194,7 +132,9 @@ def follow(garment_points, garment_weights, body_points, body_faces, body_weight
         are non-finite.
     """
     G = np.asarray(garment_points, dtype=np.float64)
-    dist, tri, bary = closest_points(G, body_points, body_faces)
+    F = np.asarray(body_faces, dtype=np.int64)
+    sqrD, tri, bary = reference_closest_point(body_points, F, G)
+    dist = np.sqrt(np.maximum(sqrD, 0.0))
     near = dist <= 0.5 * D
     if not near.any() or not poses:
         return float("nan")
@@ -204,7 +144,7 @@ def follow(garment_points, garment_weights, body_points, body_faces, body_weight
     for pose in poses:
         g = lbs(G[near], Wg, pose.skinning_transforms)
         body = lbs(body_points, body_weights, pose.skinning_transforms)
-        b = _interpolate(body, body_faces, tri, bary)
+        b = interpolate_barycentric(body, bary, tri, F)
         changes.append(np.abs(np.linalg.norm(g - b, axis=1) - rest))
     (p95,) = _percentiles(np.concatenate(changes), (95.0,))
     return p95 / float(np.ptp(G, axis=0).max())
@@ -360,73 +300,10 @@ def pipeline_quality(skeleton, body, garment, result, settings=None):
     if not poses:
         return out
     out.update(numbers(result.weights))
-    out["closest_point"] = numbers(closest_point_weights(garment.points, body.points,
-                                                         body.triangles, body.weights))
+    out["closest_point"] = numbers(baselines.closest_point_weights(
+        garment.points, body.points, body.triangles, body.weights))
     return out
 
 
-def closest_point_weights(garment_points, body_points, body_faces, body_weights):
-    """Baseline: copy the body's weights at the closest body surface point.
-
-    Parameters
-    ----------
-    garment_points : (n, 3) float array
-    body_points : (nb, 3) float array
-    body_faces : (mb, 3) int array
-    body_weights : (nb, J) float array or scipy sparse
-
-    Returns
-    -------
-    (n, J) float64 array
-        Barycentric blend of the closest triangle's vertex weights.
-    """
-    _, tri, bary = closest_points(garment_points, body_points, body_faces)
-    return _interpolate(body_weights, body_faces, tri, bary)
-
-
-def plain_method_weights(garment_points, garment_faces, body_points, body_faces, body_weights):
-    """Baseline: the paper's plain method with its sample's defaults, no fallbacks.
-
-    Closest point matched within 0.05 × bbox diagonal and 30°, inpainting with
-    ``Q = −L + L M⁻¹ L`` (``L = 2 cotmatrix``, Voronoi mass), 10 smoothing
-    sweeps (α 0.2); see :mod:`usd_skin_transfer.reference`.
-
-    Parameters
-    ----------
-    garment_points : (n, 3) float array
-    garment_faces : (m, 3) int array
-    body_points : (nb, 3) float array
-    body_faces : (mb, 3) int array
-    body_weights : (nb, J) float array or scipy sparse
-
-    Returns
-    -------
-    weights : (n, J) float64 array or None
-        None when the method failed, produced non-finite weights, or left
-        rows summing to ~0 (a garment island with no matched vertex).
-    info : dict
-        ``matched`` (n,) bool array or None, ``failure`` str or None.
-    """
-    from . import reference
-
-    try:
-        W, matched = reference.reference_transfer(body_points, body_faces, body_weights,
-                                                  garment_points, garment_faces)
-    except Exception as exc:  # noqa: BLE001 - a baseline failing is a result, not an error
-        log.info("plain method failed: %s", exc)
-        return None, {"matched": None, "failure": f"{type(exc).__name__}: {exc}"}
-    W = np.asarray(W, dtype=np.float64)
-    if not np.all(np.isfinite(W)):
-        bad = int((~np.isfinite(W)).any(axis=1).sum())
-        return None, {"matched": matched, "failure": f"non-finite weights on {bad} vertices"}
-    empty = int((np.abs(W.sum(axis=1)) < 0.5).sum())
-    if empty:   # islands without a matched vertex come back as zero rows
-        return None, {"matched": matched,
-                      "failure": f"zero weights on {empty} vertices (islands with no match)"}
-    return W, {"matched": matched, "failure": None}
-
-
-__all__ = ["lbs", "mesh_edges", "stretch", "follow", "closest_points", "unused_joints",
-           "weight_error", "matching_distance", "garment_quality", "pipeline_quality",
-           "closest_point_weights",
-           "plain_method_weights"]
+__all__ = ["lbs", "stretch", "follow", "unused_joints", "weight_error",
+           "matching_distance", "garment_quality", "pipeline_quality"]

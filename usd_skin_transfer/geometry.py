@@ -1,4 +1,4 @@
-"""Mesh arrays: validation, triangulation, transforms and normals (pure numpy).
+"""Mesh arrays: validation, triangulation, winding, transforms and edges (pure numpy).
 
 USD meshes arrive as ``faceVertexCounts`` / ``faceVertexIndices`` polygons; the
 numeric core works on triangles, so everything polygonal is reduced here once.
@@ -152,40 +152,21 @@ def transform_points(points, matrix):
     return np.asarray(points, np.float64) @ m[:3, :3] + m[3, :3]
 
 
-def face_normals(points, triangles):
-    """Area-weighted (unnormalised) triangle normals, right-handed winding.
+def mesh_edges(faces):
+    """Unique undirected edges of a triangle mesh.
 
     Parameters
     ----------
-    points : (n, 3) float
-    triangles : (m, 3) int
+    faces : (m, 3) int array
 
     Returns
     -------
-    normals : (m, 3) float64, length = 2 × triangle area
+    edges : (E, 2) int64 array
+        Sorted vertex pairs.
+    face_edges : (m, 3) int64 array
+        Index into ``edges`` of the edges (v0 v1, v1 v2, v2 v0) of each face.
     """
-    p = np.asarray(points, np.float64)
-    t = np.asarray(triangles, np.int64)
-    return np.cross(p[t[:, 1]] - p[t[:, 0]], p[t[:, 2]] - p[t[:, 0]])
-
-
-def vertex_normals(points, triangles):
-    """Unit vertex normals: area-weighted mean of the adjacent face normals.
-
-    Parameters
-    ----------
-    points : (n, 3) float
-    triangles : (m, 3) int
-
-    Returns
-    -------
-    normals : (n, 3) float64
-        Unit length; zero for points used by no (non-degenerate) triangle.
-    """
-    fn = face_normals(points, triangles)
-    n = np.zeros((len(points), 3), np.float64)
-    t = np.asarray(triangles, np.int64)
-    for corner in range(3):
-        np.add.at(n, t[:, corner], fn)
-    length = np.linalg.norm(n, axis=1, keepdims=True)
-    return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+    F = np.asarray(faces, dtype=np.int64)
+    half = np.sort(np.stack([F, np.roll(F, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
+    edges, inverse = np.unique(half, axis=0, return_inverse=True)
+    return edges, inverse.reshape(-1, 3)

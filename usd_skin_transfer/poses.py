@@ -1,18 +1,8 @@
-"""Test poses derived from joint names, for judging a transfer by deforming it.
+"""Test poses for judging a transfer by deforming it, built from joint roles.
 
-Joints are recognised by their leaf name (case-insensitive, any ``ns:`` prefix
-dropped) in the common humanoid naming styles:
-
-* Mixamo / Ready Player Me: ``LeftArm LeftForeArm LeftUpLeg LeftLeg Spine
-  Spine1 Spine2 Neck`` (optionally ``mixamorig:LeftArm``);
-* VRM humanoid: ``leftUpperArm leftLowerArm leftUpperLeg leftLowerLeg spine
-  chest upperChest neck``;
-* Unreal: ``upperarm_l lowerarm_l thigh_l calf_l spine_01.. neck_01``;
-* ``L_`` / ``R_`` prefixes or ``_L`` / ``_R`` suffixes (``L_UpperArm L_Elbow
-  L_Hip L_Knee``, ``UpperArm_L`` ...).
-
-Each pose rotates a few joints about the body's own axes (up, left, front) at
-their rest pivots; rotations compose down the hierarchy, so a shoulder
+Joint roles come from names (:mod:`.skeleton_roles`). Each pose rotates a few
+joints about the body's own axes (up, left, front) at their rest pivots;
+rotations compose down the hierarchy, so a shoulder
 rotation carries the elbow.  Because the extra rotation of joint ``j`` is
 expressed in skeleton space as ``Δ_j = R_j · Δ_parent(j)`` (row vectors, ``R_j``
 rotating about the bind position of ``j``), the skinning transform
@@ -22,31 +12,13 @@ exactly what ``UsdSkel.SkeletonQuery.ComputeSkinningTransforms`` returns.
 
 import dataclasses
 import logging
-import re
 
 import numpy as np
 
+from .skeleton_roles import find_roles, hand_roles, topological_order
+
 log = logging.getLogger(__name__)
 
-#: Sided base names (side token removed, ``_`` and ``.`` dropped) per role.
-_SIDED_ROLES = {
-    "upperarm": ("arm", "upperarm"),
-    "forearm": ("forearm", "lowerarm", "elbow"),
-    "thigh": ("upleg", "upperleg", "thigh", "hip"),
-    "calf": ("leg", "lowerleg", "calf", "knee", "shin"),
-}
-_HIPS = ("hips", "pelvis", "hip", "root")
-_HEAD = ("head",)
-_SPINE = re.compile(r"^(spine\d*|chest|upperchest)$")
-_NECK = re.compile(r"^neck\d*$")
-_SIDE_PATTERNS = (
-    (re.compile(r"^left[_.]?(.+)$"), "L"),
-    (re.compile(r"^right[_.]?(.+)$"), "R"),
-    (re.compile(r"^l[_.](.+)$"), "L"),
-    (re.compile(r"^r[_.](.+)$"), "R"),
-    (re.compile(r"^(.+)[_.]l$"), "L"),
-    (re.compile(r"^(.+)[_.]r$"), "R"),
-)
 _UP_AXES = {"Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0), "X": (1.0, 0.0, 0.0)}
 
 
@@ -82,101 +54,9 @@ class BodyFrame:
     front: np.ndarray
 
 
-def leaf_key(joint_path):
-    """Normalise a joint path to ``(side, base)`` for role matching.
-
-    Parameters
-    ----------
-    joint_path : str
-        Joint path such as ``"Hips/Spine/mixamorig:LeftArm"``.
-
-    Returns
-    -------
-    side : str
-        ``"L"``, ``"R"`` or ``""``.
-    base : str
-        Lower-case leaf name without namespace, side token, ``_`` and ``.``.
-    """
-    leaf = str(joint_path).split("/")[-1].split(":")[-1].lower()
-    for pattern, side in _SIDE_PATTERNS:
-        m = pattern.match(leaf)
-        if m:
-            return side, re.sub(r"[_.\s]", "", m.group(1))
-    return "", re.sub(r"[_.\s]", "", leaf)
-
-
-def _depths(parents):
-    """Number of ancestors of every joint; (J,) int array."""
-    depth = np.zeros(len(parents), dtype=np.int64)
-    for j in _topological(parents):
-        depth[j] = 0 if parents[j] < 0 else depth[parents[j]] + 1
-    return depth
-
-
-def _topological(parents):
-    """Joint indices ordered so that parents come before children."""
-    parents = np.asarray(parents, dtype=np.int64)
-    order, placed = [], np.zeros(len(parents), dtype=bool)
-    while len(order) < len(parents):
-        ready = [j for j in range(len(parents)) if not placed[j]
-                 and (parents[j] < 0 or placed[parents[j]])]
-        if not ready:
-            raise ValueError("joint parents contain a cycle")
-        order.extend(ready)
-        placed[ready] = True
-    return order
-
-
-def find_roles(joint_names, parents):
-    """Map body roles to joint indices by name.
-
-    Parameters
-    ----------
-    joint_names : (J,) sequence of str
-        Joint paths (or names).
-    parents : (J,) int array
-        Parent index per joint, -1 for roots.
-
-    Returns
-    -------
-    dict[str, int]
-        Keys among ``upperarm_L/R, forearm_L/R, thigh_L/R, calf_L/R, hips,
-        head, spine, chest, neck``; a role that is not found is absent.
-    """
-    keys = [leaf_key(n) for n in joint_names]
-    depth = _depths(parents)
-    roles = {}
-    for role, bases in _SIDED_ROLES.items():
-        for side in "LR":
-            hits = [j for j, k in enumerate(keys) if k[0] == side and k[1] in bases]
-            if hits:
-                roles[f"{role}_{side}"] = min(hits, key=lambda j: (bases.index(keys[j][1]), depth[j]))
-    for side in "LR":   # SMPL-like "L_Shoulder" is the upper arm: take the forearm's parent
-        fore = roles.get(f"forearm_{side}")
-        if f"upperarm_{side}" not in roles and fore is not None and parents[fore] >= 0:
-            roles[f"upperarm_{side}"] = int(parents[fore])
-    roles.update(_unsided_roles(keys, depth))
-    return roles
-
-
-def _unsided_roles(keys, depth):
-    """Roles of the torso chain (hips, head, spine, chest, neck) from ``leaf_key`` results."""
-    roles = {}
-    unsided = [(j, base) for j, (side, base) in enumerate(keys) if not side]
-    for role, names in (("hips", _HIPS), ("head", _HEAD)):
-        hits = [j for j, base in unsided if base in names]
-        if hits:
-            roles[role] = min(hits, key=lambda j: (names.index(keys[j][1]), depth[j]))
-    spine = sorted((j for j, base in unsided if _SPINE.match(base)), key=lambda j: depth[j])
-    if spine:
-        roles["spine"] = spine[0]
-        chest = [j for j in spine if keys[j][1] == "chest"]
-        if chest or len(spine) > 1:
-            roles["chest"] = chest[0] if chest else spine[1]
-    neck = sorted((j for j, base in unsided if _NECK.match(base)), key=lambda j: depth[j])
-    if neck:
-        roles["neck"] = neck[0]
-    return roles
+def _up_vector(up_axis):
+    """Unit vector of the stage up axis (``"Y"`` when unknown)."""
+    return np.array(_UP_AXES.get(str(up_axis or "Y").upper(), _UP_AXES["Y"]))
 
 
 def _unit(v):
@@ -193,7 +73,7 @@ def body_frame(positions, roles, up_axis="Y"):
     positions : (J, 3) float array
         Rest (bind) positions of the joints in skeleton space.
     roles : dict[str, int]
-        Output of :func:`find_roles`.
+        Output of :func:`.skeleton_roles.find_roles`.
     up_axis : str or None
         Stage up axis (``"Y"`` or ``"Z"``), used when hips→head is unknown.
 
@@ -206,7 +86,7 @@ def body_frame(positions, roles, up_axis="Y"):
     if "hips" in roles and "head" in roles:
         up = _unit(positions[roles["head"]] - positions[roles["hips"]])
     if up is None:
-        up = np.array(_UP_AXES.get(str(up_axis or "Y").upper(), _UP_AXES["Y"]))
+        up = _up_vector(up_axis)
     left = None
     for role in ("upperarm", "thigh"):
         if left is None and f"{role}_L" in roles and f"{role}_R" in roles:
@@ -265,7 +145,7 @@ def _compose(parents, local):
         ``Δ_j = R_j · Δ_parent(j)``, the skinning transforms.
     """
     X = np.tile(np.eye(4), (len(parents), 1, 1))
-    for j in _topological(parents):
+    for j in topological_order(parents):
         own = local.get(j, np.eye(4))
         X[j] = own if parents[j] < 0 else own @ X[parents[j]]
     return X
@@ -382,17 +262,6 @@ _POSES = (
 )
 
 
-def _hand_roles(joint_names, parents, roles):
-    """Children of the forearms (hands), keyed ``_hand_L`` / ``_hand_R``, for bone directions."""
-    out = {}
-    for s in "LR":
-        fore = roles.get(f"forearm_{s}")
-        kids = [j for j in range(len(parents)) if parents[j] == fore] if fore is not None else []
-        if kids:
-            named = [j for j in kids if leaf_key(joint_names[j])[1] in ("hand", "wrist")]
-            out[f"_hand_{s}"] = (named or kids)[0]
-    return out
-
 
 def test_poses(joint_names, parents, bind_transforms, up_axis="Y"):
     """Build the standard test poses for a humanoid skeleton.
@@ -420,11 +289,11 @@ def test_poses(joint_names, parents, bind_transforms, up_axis="Y"):
     parents = np.asarray(parents, dtype=np.int64)
     positions = np.asarray(bind_transforms, dtype=np.float64)[:, 3, :3]
     roles = find_roles(joint_names, parents)
-    roles.update(_hand_roles(joint_names, parents, roles))
+    roles.update(hand_roles(joint_names, parents, roles))
     frame = body_frame(positions, roles, up_axis)
     if frame is None:
         log.info("test poses: no left/right arm or leg pair found; only spine poses possible")
-        up = np.array(_UP_AXES.get(str(up_axis or "Y").upper(), _UP_AXES["Y"]))
+        up = _up_vector(up_axis)
         frame = BodyFrame(up=up, left=np.zeros(3), front=np.zeros(3))
         roles = {k: v for k, v in roles.items() if k in ("spine", "chest", "neck")}
     builder = _PoseBuilder(positions, roles, frame)
@@ -441,5 +310,4 @@ def test_poses(joint_names, parents, bind_transforms, up_axis="Y"):
 # pytest would otherwise collect ``test_poses`` when a test module imports it by name.
 test_poses.__test__ = False
 
-__all__ = ["Pose", "BodyFrame", "test_poses", "find_roles", "body_frame", "leaf_key",
-           "rotation_about"]
+__all__ = ["Pose", "BodyFrame", "test_poses", "body_frame", "rotation_about"]

@@ -79,8 +79,9 @@ def interpolate_barycentric(A, B, I, F):
 
     Parameters
     ----------
-    A : (nb, k) float array
-        Per-vertex attributes of the body.
+    A : (nb, k) float array or scipy sparse matrix
+        Per-vertex attributes of the body; of a sparse matrix only the
+        gathered rows are densified.
     B : (n, 3) float array
         Barycentric coordinates of each point in its triangle.
     I : (n,) int array
@@ -94,9 +95,15 @@ def interpolate_barycentric(A, B, I, F):
         ``A[F[I,0]] * B[:,0] + A[F[I,1]] * B[:,1] + A[F[I,2]] * B[:,2]`` (the
         sample's summation order).
     """
-    Fc = F[I]
-    return (A[Fc[:, 0]] * B[:, 0:1] + A[Fc[:, 1]] * B[:, 1:2]
-            + A[Fc[:, 2]] * B[:, 2:3])
+    Fc = np.asarray(F)[I]
+    return (_rows(A, Fc[:, 0]) * B[:, 0:1] + _rows(A, Fc[:, 1]) * B[:, 1:2]
+            + _rows(A, Fc[:, 2]) * B[:, 2:3])
+
+
+def _rows(A, index):
+    """Rows ``A[index]`` as a dense array (a sparse ``*`` would be a matrix product)."""
+    rows = A[index]
+    return rows.toarray() if sp.issparse(rows) else rows
 
 
 def reference_match_test(sqrD, N_body_at, N_garment, distance, max_angle=ANGLE_DEGREES):
