@@ -22,11 +22,9 @@ import numpy as np
 from pxr import Gf, Pcp, Sdf, Usd, UsdSkel, Vt
 
 from .errors import AuthoringError, prim_message
+from .schema_definition import CUSTOM_DATA_KEY
 
 log = logging.getLogger(__name__)
-
-#: customData key recording who authored the binding and with which settings.
-CUSTOM_DATA_KEY = "usdSkinTransfer"
 
 # Stage metadata the overlay must carry; the time ones also keep Pcp from
 # scaling the sublayer's time samples by a fps mismatch.

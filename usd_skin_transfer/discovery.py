@@ -1,22 +1,14 @@
 """Find bodies and garments on a stage, the way UsdSkel consumers see them.
 
-Bindings are discovered with ``UsdSkel.Cache`` (what imaging, BakeSkinning and
-DCC importers use), so whatever we call a body is a body everywhere. Rules:
+:mod:`.classification` sorts every Mesh under each SkelRoot into bodies, rigid
+meshes and garments; this module narrows that to the prims the user named and
+plans one :class:`CharacterPlan` per (SkelRoot, Skeleton).
 
-* **body**: a Mesh under a SkelRoot that the Cache binds with vertex-interpolated
-  joint influences; several bodies on one Skeleton form one source.
-* **rigid**: a Mesh bound with constant interpolation; listed, never a source,
-  never modified.
-* **garment**: any other Mesh under the SkelRoot (no joint influences), or a mesh
-  our tool bound before (customData ``usdSkinTransfer`` or ``SkinTransferAPI``
-  applied) — those are ``already_bound`` when the Cache finds their binding.
-* Meshes outside every SkelRoot are ignored; nested SkelRoots own their meshes.
-
-A garment's skeleton, when a SkelRoot holds bodies of several skeletons: the one
-its inherited ``skel:skeleton`` names, if that skeleton has bodies; else the one
-whose body shares the deepest common ancestor with the garment, then the one
-fewest namespace steps away; remaining ties go to the first skeleton path in
-sorted order (logged).
+A garment's skeleton, when a SkelRoot holds bodies of several skeletons: the
+one its inherited ``skel:skeleton`` names, if that skeleton has bodies; else
+the one whose body shares the deepest common ancestor with the garment, then
+the one fewest namespace steps away; remaining ties go to the first skeleton
+path in sorted order (logged).
 
 Descriptors carry paths only; :mod:`meshdata` reads the arrays.
 """
@@ -24,16 +16,12 @@ Descriptors carry paths only; :mod:`meshdata` reads the arrays.
 import dataclasses
 import logging
 
-from pxr import Sdf, Usd, UsdGeom, UsdSkel
+from pxr import Sdf, UsdGeom, UsdSkel
 
+from .classification import broken_reason, nearest_skel_root, scan
 from .errors import DiscoveryError, prim_message
 
 logger = logging.getLogger(__name__)
-
-#: customData key our tool writes on every garment it binds.
-MARK_KEY = "usdSkinTransfer"
-#: Name of our applied API schema.
-API_NAME = "SkinTransferAPI"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -55,122 +43,6 @@ class CharacterPlan:
     bodies: tuple
     garments: tuple
     rigid: tuple
-
-
-@dataclasses.dataclass
-class _Root:
-    """What one SkelRoot holds, by classification."""
-
-    path: str
-    bodies: dict = dataclasses.field(default_factory=dict)    # skeleton -> [mesh paths]
-    rigid: dict = dataclasses.field(default_factory=dict)     # skeleton -> [mesh paths]
-    bound: dict = dataclasses.field(default_factory=dict)     # our garment path -> skeleton
-    garments: list = dataclasses.field(default_factory=list)  # all garment paths, in order
-    broken: list = dataclasses.field(default_factory=list)    # skinned-looking, unusable
-
-
-def _predicate():
-    return Usd.TraverseInstanceProxies()
-
-
-def is_marked_garment(prim):
-    """True if ``prim`` is a garment by our marks (customData or SkinTransferAPI).
-
-    Parameters
-    ----------
-    prim : Usd.Prim
-
-    Returns
-    -------
-    bool
-    """
-    if prim.GetCustomDataByKey(MARK_KEY) is not None:
-        return True
-    if API_NAME in prim.GetAppliedSchemas():
-        return True
-    # Without our plugin registered the token survives only in the list op.
-    listop = prim.GetMetadata("apiSchemas")
-    return listop is not None and API_NAME in listop.GetAddedOrExplicitItems()
-
-
-def nearest_skel_root(prim):
-    """The nearest SkelRoot at or above ``prim``, or None.
-
-    Parameters
-    ----------
-    prim : Usd.Prim
-
-    Returns
-    -------
-    Usd.Prim or None
-    """
-    while prim and not prim.IsPseudoRoot():
-        if prim.IsA(UsdSkel.Root):
-            return prim
-        prim = prim.GetParent()
-    return None
-
-
-def _skel_roots(stage):
-    return [p for p in Usd.PrimRange.Stage(stage, _predicate()) if p.IsA(UsdSkel.Root)]
-
-
-def _classify_bindings(stage, root):
-    """Fill ``root.bodies/rigid/bound`` from the Cache's bindings under it."""
-    cache = UsdSkel.Cache()
-    skel_root = UsdSkel.Root(stage.GetPrimAtPath(root.path))
-    cache.Populate(skel_root, _predicate())
-    for binding in cache.ComputeSkelBindings(skel_root, _predicate()):
-        skel = str(binding.GetSkeleton().GetPrim().GetPath())
-        for query in binding.GetSkinningTargets():
-            prim = query.GetPrim()
-            if not prim.IsA(UsdGeom.Mesh) or nearest_skel_root(prim).GetPath() != root.path:
-                continue
-            path = str(prim.GetPath())
-            if is_marked_garment(prim):
-                if query.HasJointInfluences():
-                    root.bound[path] = skel
-            elif query.HasJointInfluences():
-                kind = root.rigid if query.IsRigidlyDeformed() else root.bodies
-                kind.setdefault(skel, []).append(path)
-
-
-def _has_authored_influences(prim):
-    attr = prim.GetAttribute("primvars:skel:jointIndices")
-    return bool(attr) and attr.HasAuthoredValue()
-
-
-def _collect_garments(stage, root):
-    """Every Mesh owned by ``root`` that is neither a body nor rigid.
-
-    An unmarked mesh with authored joint influences that UsdSkel cannot use
-    (no Skeleton, no SkelBindingAPI, bad interpolation) is a broken body, not
-    a garment: it is set aside, so we never overwrite somebody's skinning.
-    """
-    taken = {p for group in (root.bodies, root.rigid) for paths in group.values() for p in paths}
-    for prim in Usd.PrimRange(stage.GetPrimAtPath(root.path), _predicate()):
-        if not prim.IsA(UsdGeom.Mesh) or nearest_skel_root(prim).GetPath() != root.path:
-            continue
-        path = str(prim.GetPath())
-        if path in taken:
-            continue
-        if _has_authored_influences(prim) and not is_marked_garment(prim):
-            logger.warning("%s", prim_message(path, (
-                "has joint influences UsdSkel cannot use; neither a body nor a garment")))
-            root.broken.append(path)
-        else:
-            root.garments.append(path)
-
-
-def _scan(stage):
-    """Classify every Mesh under every SkelRoot; returns {root path: _Root}."""
-    roots = {}
-    for prim in _skel_roots(stage):
-        root = _Root(str(prim.GetPath()))
-        _classify_bindings(stage, root)
-        _collect_garments(stage, root)
-        roots[root.path] = root
-    return roots
 
 
 def _check_named(stage, paths, what):
@@ -258,22 +130,8 @@ def _check_reachable(stage, garment, skel_root):
         prim = prim.GetParent()
 
 
-def _broken_reason(stage, path):
-    prim = stage.GetPrimAtPath(path)
-    targets = UsdSkel.BindingAPI(prim).GetSkeletonRel().GetTargets() if prim.HasAPI(
-        UsdSkel.BindingAPI) else []
-    for target in targets:
-        skel = stage.GetPrimAtPath(target)
-        if not skel or not skel.IsA(UsdSkel.Skeleton):
-            return f"<{path}> skel:skeleton targets <{target}>, which is not a Skeleton"
-    if not prim.HasAPI(UsdSkel.BindingAPI):
-        return f"<{path}> has joint influences but no SkelBindingAPI"
-    return (f"<{path}> has joint influences but no usable skel:skeleton, or invalid "
-            "interpolation / elementSize")
-
-
 def _no_body_message(stage, garment, root):
-    hints = [_broken_reason(stage, p) for p in root.broken]
+    hints = [broken_reason(stage, p) for p in root.broken]
     hint = ("; " + "; ".join(hints)) if hints else (
         ": no Mesh with SkelBindingAPI, skel:skeleton and vertex joint influences")
     return prim_message(garment, f"no skinned body found under <{root.path}>{hint}")
@@ -348,7 +206,7 @@ def discover(stage, *, garments=None, bodies=None):
     garments, bodies = _normalise_paths(garments), _normalise_paths(bodies)
     _check_named(stage, bodies or (), "body")
     _check_named(stage, garments or (), "garment")
-    roots = _scan(stage)
+    roots = scan(stage)
     if garments is not None:
         _bodies_named_as_garments(roots, garments, bodies)
     if bodies is not None:

@@ -18,6 +18,7 @@ import scipy.sparse
 from pxr import Usd, UsdGeom, UsdSkel
 
 from . import geometry
+from .body_weights import read_weights, warn_unnormalised
 from .errors import BindingError, MeshError, prim_message
 
 logger = logging.getLogger(__name__)
@@ -194,58 +195,6 @@ def _oriented(triangles, prim, matrix):
 # body
 
 
-def _size_mismatch(prim, n_points, k, t):
-    """Explain why UsdSkel could not read the influences (it only says None)."""
-    sizes = []
-    for name in ("jointIndices", "jointWeights"):
-        attr = prim.GetAttribute(f"primvars:skel:{name}")
-        value = attr.Get(t) if attr else None
-        sizes.append(f"{name} has {0 if value is None else len(value)} values")
-    return (f"primvars:skel:{sizes[0]}, {sizes[1]}; expected {n_points * k} each "
-            f"({n_points} points x {k} influences)")
-
-
-def _influences(query, path, n_points, t):
-    """Raw prim-local joint indices / weights as (n, k) arrays, sizes checked."""
-    k = query.GetNumInfluencesPerComponent()
-    raw = query.ComputeJointInfluences(t)
-    if raw is None:
-        raise BindingError(prim_message(path, _size_mismatch(query.GetPrim(), n_points, k, t)))
-    ji, jw = np.array(raw[0], dtype=np.int64), np.array(raw[1], dtype=np.float64)
-    expected = k if query.IsRigidlyDeformed() else n_points * k
-    for name, arr in (("jointIndices", ji), ("jointWeights", jw)):
-        if arr.size != expected:
-            raise BindingError(prim_message(path, (
-                f"primvars:skel:{name} has {arr.size} values, expected {expected} "
-                f"({n_points} points x {k} influences)")))
-    if not np.isfinite(jw).all():
-        raise BindingError(prim_message(path, "jointWeights contain NaN or infinite values"))
-    if query.IsRigidlyDeformed():
-        ji, jw = np.tile(ji, n_points), np.tile(jw, n_points)
-    return ji.reshape(n_points, k), jw.reshape(n_points, k)
-
-
-def _to_skeleton_order(query, path, ji, skeleton):
-    """Map prim-local joint indices (``skel:joints``) to skeleton indices."""
-    order = query.GetJointOrder()
-    names = list(order) if order else list(skeleton.joints)
-    if ji.size and (ji.min() < 0 or ji.max() >= len(names)):
-        bad = ji[(ji < 0) | (ji >= len(names))]
-        raise BindingError(prim_message(path, (
-            f"{bad.size} jointIndices outside [0, {len(names)}) (first: {bad[0]})")))
-    if not order:
-        return ji
-    lookup = {j: i for i, j in enumerate(skeleton.joints)}
-    missing = [str(j) for j in names if j not in lookup]
-    if missing:
-        # UsdSkel would silently bind these to whatever joint sits at the same index.
-        raise BindingError(prim_message(path, (
-            f"skel:joints names {len(missing)} joint(s) not in <{skeleton.path}>: "
-            f"{', '.join(missing[:5])}")))
-    lut = np.array([lookup[j] for j in names], dtype=np.int64)
-    return lut[ji]
-
-
 def _read_one_body(cache, prim, skeleton):
     path = str(prim.GetPath())
     query = cache.GetSkinningQuery(prim)
@@ -258,24 +207,10 @@ def _read_one_body(cache, prim, skeleton):
             f"is bound to <{bound_to.GetPath()}>, not to <{skeleton.path}>")))
     points, triangles, t = _read_mesh(prim)
     geom_bind = _matrix(query.GetGeomBindTransform(t))
-    ji, jw = _influences(query, path, len(points), t)
-    ji = _to_skeleton_order(query, path, ji, skeleton)
-    rows = np.repeat(np.arange(len(points)), ji.shape[1])
-    weights = scipy.sparse.csr_matrix((jw.ravel(), (rows, ji.ravel())),
-                                      shape=(len(points), len(skeleton.joints)))
-    weights.eliminate_zeros()
+    weights = read_weights(query, path, len(points), skeleton, t)
     method = str(query.GetSkinningMethod() or DEFAULT_SKINNING_METHOD)
     return (geometry.transform_points(points, geom_bind),
             _oriented(triangles, prim, geom_bind), weights, method)
-
-
-def _check_weight_sums(path, weights):
-    sums = np.asarray(weights.sum(axis=1)).ravel()
-    off = np.abs(sums - 1.0) > 1e-3
-    if off.any():
-        logger.warning("%s", prim_message(path, (
-            f"{int(off.sum())} of {len(sums)} body points have weights not summing to 1 "
-            f"(range {sums.min():.3g}..{sums.max():.3g}); UsdSkel does not normalise them")))
 
 
 def read_body(stage, plan, skeleton):
@@ -311,7 +246,7 @@ def read_body(stage, plan, skeleton):
             f"bodies on <{plan.skeleton}> use different skinning methods {sorted(set(methods))}; "
             f"using {methods[0]}")))
     weights = scipy.sparse.vstack([p[2] for p in parts], format="csr")
-    _check_weight_sums(plan.bodies[0], weights)
+    warn_unnormalised(plan.bodies[0], weights)
     row_nnz = np.diff(weights.indptr)
     return BodyArrays(
         paths=tuple(plan.bodies),

@@ -14,6 +14,8 @@ import numpy as np
 from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt
 
 from .errors import prim_message
+from .geometry import transform_points
+from .meshdata import bind_time
 from .settings import TOLERANCES
 
 log = logging.getLogger(__name__)
@@ -59,11 +61,11 @@ class VerificationReport:
         return [f.message for f in self.findings if f.path == path]
 
 
-def _bind_time(attr):
-    # Points authored only as samples have no default value (note 3).
-    value = attr.Get(Usd.TimeCode.Default())
-    return (Usd.TimeCode.Default(), value) if value is not None else \
-        (Usd.TimeCode.EarliestTime(), attr.Get(Usd.TimeCode.EarliestTime()))
+def _bind_points(prim):
+    """(bind time, points) of a garment; see :func:`.meshdata.bind_time`."""
+    attr = UsdGeom.PointBased(prim).GetPointsAttr()
+    time = bind_time(attr)
+    return time, attr.Get(time)
 
 
 def _skinning_queries(stage, paths):
@@ -109,14 +111,9 @@ def _influence_findings(path, query, skel_query, n_points):
     return problems
 
 
-def _world(points, matrix):
-    m = np.asarray(matrix, np.float64)
-    return points @ m[:3, :3] + m[3, :3]
-
-
 def _bind_pose_finding(prim, query, skel_query):
     """Skin at bind pose with UsdSkel and compare against the garment's world points."""
-    time, points = _bind_time(UsdGeom.PointBased(prim).GetPointsAttr())
+    time, points = _bind_points(prim)
     if points is None or len(points) == 0:
         return "has no points"
     identity = Vt.Matrix4dArray([Gf.Matrix4d(1)] * len(skel_query.GetJointOrder()))
@@ -125,8 +122,8 @@ def _bind_pose_finding(prim, query, skel_query):
         return "UsdSkel could not skin it (ComputeSkinnedPoints failed)"
     xf_cache = UsdGeom.XformCache(time)
     skel_prim = skel_query.GetSkeleton().GetPrim()
-    got = _world(np.asarray(skinned, np.float64), xf_cache.GetLocalToWorldTransform(skel_prim))
-    want = _world(np.asarray(points, np.float64), xf_cache.GetLocalToWorldTransform(prim))
+    got = transform_points(skinned, xf_cache.GetLocalToWorldTransform(skel_prim))
+    want = transform_points(points, xf_cache.GetLocalToWorldTransform(prim))
     diagonal = float(np.linalg.norm(want.max(axis=0) - want.min(axis=0))) or 1.0
     error = float(np.abs(got - want).max())
     if error > BIND_POSE_TOLERANCE * diagonal + 1e-6:
@@ -182,7 +179,7 @@ def _garment_findings(stage, path, skeleton, entry):
     if bound_to != skeleton:
         return [Finding(path, "cache", prim_message(path, f"bound to <{bound_to}>, expected <{skeleton}>"))]
     prim = stage.GetPrimAtPath(path)
-    n_points = len(_bind_time(UsdGeom.PointBased(prim).GetPointsAttr())[1] or [])
+    n_points = len(_bind_points(prim)[1] or [])
     problems = [("influences", p) for p in _influence_findings(path, query, skel_query, n_points)]
     if not problems:
         pose = _bind_pose_finding(prim, query, skel_query)
