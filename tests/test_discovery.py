@@ -166,12 +166,17 @@ def test_missing_skeleton_target_is_an_error():
     assert "</Char/Missing>" in message
 
 
-def test_two_skeletons_nearest_body_wins():
-    ch = ub.make_character(garments=())
-    stage = ch.stage
+def _two_skeletons():
+    """The character plus a second skeleton /Char/Kid/Skel with a body and a hat."""
+    stage = ub.make_character(garments=()).stage
     ub.define_skeleton(stage, "/Char/Kid/Skel")
     ub.add_body(stage, "/Char/Kid/Body", "/Char/Kid/Skel", *ub.body_geometry())
     ub.add_garment(stage, "/Char/Kid/Hat", *ub.garment_geometry())
+    return stage
+
+
+def test_two_skeletons_nearest_body_wins():
+    stage = _two_skeletons()
     ub.add_garment(stage, "/Char/Body/Shirt", *ub.garment_geometry())
     ub.add_garment(stage, "/Char/Garments/Scarf", *ub.garment_geometry())   # equally near both
     plans = discover(stage)
@@ -182,11 +187,7 @@ def test_two_skeletons_nearest_body_wins():
 
 
 def test_two_skeletons_inherited_skeleton_wins():
-    ch = ub.make_character(garments=())
-    stage = ch.stage
-    ub.define_skeleton(stage, "/Char/Kid/Skel")
-    ub.add_body(stage, "/Char/Kid/Body", "/Char/Kid/Skel", *ub.body_geometry())
-    ub.add_garment(stage, "/Char/Kid/Hat", *ub.garment_geometry())
+    stage = _two_skeletons()
     UsdSkel.BindingAPI.Apply(stage.GetPrimAtPath("/Char/Kid/Hat")).CreateSkeletonRel().SetTargets(
         [Sdf.Path("/Char/Skel")])
     plans = discover(stage)

@@ -183,14 +183,8 @@ def save_layers(layers, owners):
     owners : dict
         Layer identifier -> prim path named in the error message.
 
-    Returns
-    -------
-    list of str
-        The files written, sorted.
-
-    Raises
-    ------
-    SaveError
+    Returns and raises as :func:`replace_layers`; a layer that cannot be saved
+    in place (see :func:`layer_problem`) raises ``SaveError`` before any export.
     """
     for layer in layers:
         problem = layer_problem(layer)
