@@ -163,7 +163,7 @@ def _write_reports(result, report, report_dir):
         result.write_json(os.path.join(os.fspath(report_dir), "report.json"))
 
 
-# --------------------------------------------------------------------------- files
+# --------------------------------------------------------------------------- layers
 
 
 def _open_layer(path):
