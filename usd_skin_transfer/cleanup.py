@@ -58,6 +58,9 @@ def solve_faces(F, rep):
 def oriented_faces(F):
     """Faces re-wound consistently within each orientable connected patch.
 
+    Same result as ``igl.bfs_orient``: patches are faces joined by edges with
+    exactly two faces, and the lowest-numbered face of each keeps its winding.
+
     Parameters
     ----------
     F : (m,3) int64 array
@@ -66,10 +69,60 @@ def oriented_faces(F):
     -------
     F_oriented : (m,3) int64 array
     face_component : (m,) int64 array
+        Patch of every face, numbered by their lowest face.
     """
+    F = np.ascontiguousarray(F, dtype=np.int64)
     if len(F) == 0:
         return F, np.zeros(0, dtype=np.int64)
-    return igl.bfs_orient(np.ascontiguousarray(F, dtype=np.int64))
+    flip, patch = _winding_flips(F)
+    if flip is None:  # a case where bfs_orient's visiting order matters: let it decide
+        return igl.bfs_orient(F)
+    oriented = F.copy()
+    oriented[flip] = F[flip, ::-1]
+    return oriented, patch
+
+
+def _winding_flips(F):
+    """Which faces to reverse, and their patches; None where parity is not defined.
+
+    A patch is orientable when its faces split into two classes such that
+    faces across each shared edge agree; the class of the first face keeps its
+    winding. That is the component structure of a double cover of the face
+    graph (face f as f and f', an edge joins f–n and f'–n' when both wind the
+    edge oppositely, f–n' and f'–n when they wind it the same way).
+    """
+    m = len(F)
+    tail = np.concatenate([F[:, 1], F[:, 2], F[:, 0]])
+    head = np.concatenate([F[:, 2], F[:, 0], F[:, 1]])
+    if np.any(tail == head):
+        return None, None
+    lo, hi = np.minimum(tail, head), np.maximum(tail, head)
+    key = lo * (int(F.max()) + 1) + hi
+    order = np.argsort(key, kind="stable")  # radix sort: the cheapest grouping of edges
+    key = key[order]
+    starts = np.flatnonzero(np.concatenate([[True], key[1:] != key[:-1]]))
+    degree = np.diff(np.append(starts, key.size))
+    first = order[starts[degree == 2]]
+    second = order[starts[degree == 2] + 1]
+    f1, f2 = first % m, second % m
+    same_way = (tail[first] < head[first]) == (tail[second] < head[second])
+    # Two faces on the same three points (the same index sum is necessary):
+    # bfs_orient flips once per shared edge there, so let it decide.
+    total = F.sum(axis=1)
+    suspect = total[f1] == total[f2]
+    if np.any(np.all(np.sort(F[f1[suspect]], axis=1) == np.sort(F[f2[suspect]], axis=1), axis=1)):
+        return None, None
+    i = np.concatenate([f1, f1 + m])
+    j = np.concatenate([np.where(same_way, f2 + m, f2), np.where(same_way, f2, f2 + m)])
+    cover = sp.coo_matrix((np.ones(i.size, dtype=np.int8), (i, j)), shape=(2 * m, 2 * m))
+    _, side = csgraph.connected_components(cover, directed=False)
+    if np.any(side[:m] == side[m:]):
+        return None, None  # a non-orientable patch
+    # Components are numbered by their lowest node, so the pair {f, f'} of a patch
+    # is named by its seed's side, in the order of the patches' lowest faces.
+    seed_side = np.minimum(side[:m], side[m:])
+    _, patch = np.unique(seed_side, return_inverse=True)
+    return side[m:] < side[:m], patch.astype(np.int64)
 
 
 def vertex_components(F, n):

@@ -31,12 +31,12 @@ def vertex_normals(V, F):
     """
     P = V[F]
     face_n = np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0])  # length = 2·area: area weighting
-    N = np.zeros_like(V)
-    magnitude = np.zeros(len(V))
     face_len = np.linalg.norm(face_n, axis=1)
-    for k in range(3):
-        np.add.at(N, F[:, k], face_n)
-        np.add.at(magnitude, F[:, k], face_len)
+    # bincount adds in input order, corner 0 of every face first: the sums of
+    # np.add.at corner by corner, bit for bit, at a fraction of its cost.
+    corners = F.T.ravel()
+    N = np.stack([np.bincount(corners, np.tile(face_n[:, d], 3), len(V)) for d in range(3)], axis=1).astype(float)
+    magnitude = np.bincount(corners, np.tile(face_len, 3), len(V)).astype(float)
     length = np.linalg.norm(N, axis=1, keepdims=True)
     # Opposite faces around a vertex cancel; normalising the rounding residue
     # would give a random direction, so such normals count as undefined.
