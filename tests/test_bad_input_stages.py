@@ -92,3 +92,13 @@ def test_broken_input_is_refused_and_nothing_written(tmp_path, capsys, overlay, 
     assert "Traceback" not in "\n".join(err)
     assert snapshot(tmp_path) == before
     assert not out.exists()
+
+
+def test_usd_warnings_do_not_reach_stderr(tmp_path, capfd):
+    path = tmp_path / "char.usda"
+    c = usdbuild.make_character(str(path))
+    body_weights_wrong_length(c.stage)
+    c.stage.GetRootLayer().Save()
+    assert main([str(path), "-o", str(tmp_path / "out.usda")]) == 1
+    err = capfd.readouterr().err
+    assert "Warning: in" not in err and err.count("usdskintransfer: error:") == 1

@@ -5,8 +5,11 @@ error (one ``usdskintransfer: error: ...`` line on stderr), 2 on a usage error.
 """
 
 import argparse
+import contextlib
 import logging
 import sys
+
+from pxr import UsdUtils
 
 from . import __version__
 from .errors import SettingsError, SkinTransferError
@@ -185,6 +188,22 @@ def _run_apply_api(args, values):
     return 0
 
 
+@contextlib.contextmanager
+def _usd_diagnostics_logged():
+    """Route USD's own warnings to our log (shown with --debug) instead of raw stderr.
+
+    Our errors already name the prim and the problem; USD's C++ warnings about the
+    same input would otherwise print, twice, around that one line.
+    """
+    delegate = UsdUtils.CoalescingDiagnosticDelegate()
+    try:
+        yield
+    finally:
+        usd_log = logging.getLogger(f"{__package__}.usd")
+        for diagnostic in delegate.TakeUncoalescedDiagnostics():
+            usd_log.info("USD: %s", diagnostic.commentary)
+
+
 def main(argv=None):
     """Run the command line; returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -199,7 +218,8 @@ def main(argv=None):
     saved = (list(package.handlers), package.level, package.propagate)
     progress = _configure_logging(args)
     try:
-        return _run_apply_api(args, extra) if apply_api else _run_transfer(args, extra, progress)
+        with _usd_diagnostics_logged():
+            return _run_apply_api(args, extra) if apply_api else _run_transfer(args, extra, progress)
     except Exception as exc:  # noqa: BLE001 - the CLI promises one line, not a traceback
         if args.debug:
             raise
