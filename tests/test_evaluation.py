@@ -173,3 +173,6 @@ def test_garment_quality_pipeline_keyword_form():
     assert "arms_raised" in q["poses"]
     assert q["stretch_p99"] == pytest.approx(0.0, abs=1e-9) and q["follow"] == pytest.approx(0.0, abs=1e-9)
     assert set(q["closest_point"]) == {"stretch_p99", "stretch_p999", "follow"}
+    # The garment is the body itself: the plain method matches everything and scores like it.
+    assert set(q["plain"]) == {"stretch_p99", "stretch_p999", "follow"}
+    assert q["plain"]["stretch_p99"] == pytest.approx(0.0, abs=1e-9)

@@ -231,6 +231,7 @@ def test_quality_and_pictures(tmp_path):
     report = transfer_stage(path, tmp_path / "out.usda", quality=True, report_dir=tmp_path / "rd")
     quality = report.garments[0].quality
     assert quality is not None and "follow" in quality
+    assert {"closest_point", "plain"} <= set(quality)
     data = json.loads((tmp_path / "rd" / "report.json").read_text())
     assert data["garments"][0]["quality"] == json.loads(json.dumps(quality))
     pytest.importorskip("matplotlib")

@@ -262,7 +262,7 @@ def garment_quality(garment_points=None, garment_faces=None, weights=None, body_
 
 
 def pipeline_quality(skeleton, body, garment, result, settings=None):
-    """Quality of a pipeline transfer, with the closest-point baseline for scale.
+    """Quality of a pipeline transfer, with both baselines for scale.
 
     Parameters
     ----------
@@ -280,9 +280,10 @@ def pipeline_quality(skeleton, body, garment, result, settings=None):
     Returns
     -------
     dict
-        ``poses`` (names), ``stretch_p99``, ``stretch_p999``, ``follow`` and
-        ``closest_point`` (the same three for the baseline); floats, NaN/inf
-        as ``None`` so the dict is JSON-ready.
+        ``poses`` (names), ``stretch_p99``, ``stretch_p999``, ``follow``,
+        ``closest_point`` and ``plain`` (the same three for each baseline; the
+        plain paper method gives ``{"failure": why}`` where it cannot run);
+        floats, NaN/inf as ``None`` so the dict is JSON-ready.
     """
     from .poses import test_poses
 
@@ -302,6 +303,9 @@ def pipeline_quality(skeleton, body, garment, result, settings=None):
     out.update(numbers(result.weights))
     out["closest_point"] = numbers(baselines.closest_point_weights(
         garment.points, body.points, body.triangles, body.weights))
+    plain, info = baselines.plain_method_weights(garment.points, garment.triangles, body.points,
+                                                 body.triangles, body.weights)
+    out["plain"] = numbers(plain) if plain is not None else {"failure": info["failure"]}
     return out
 
 
