@@ -197,20 +197,14 @@ def _replace_rows(W, region, values, columns):
     -------
     W : (n,J) scipy.sparse.csr_matrix, canonical, without explicit zeros
     """
-    n = W.shape[0]
-    entry_rows = np.repeat(np.arange(n), np.diff(W.indptr))
-    keep = ~region[entry_rows] & (W.data != 0)
+    kept = W.copy()
+    kept.data[np.repeat(region, np.diff(W.indptr))] = 0.0
+    kept.eliminate_zeros()
     nonzero = values != 0
-    counts = np.bincount(entry_rows[keep], minlength=n)
+    counts = np.zeros(W.shape[0], dtype=np.int64)
     counts[region] = nonzero.sum(axis=1)
     indptr = np.concatenate([[0], np.cumsum(counts)])
-    data = np.empty(indptr[-1])
-    indices = np.empty(indptr[-1], dtype=W.indices.dtype)
-    # Each row comes from one side only, so both sides go straight to their slots.
-    target = _ranges(indptr[:-1][~region], indptr[:-1][~region] + counts[~region])
-    data[target], indices[target] = W.data[keep], W.indices[keep]
-    region_rows = np.flatnonzero(region)
-    target = _ranges(indptr[region_rows], indptr[region_rows + 1])
-    data[target] = values[nonzero]
-    indices[target] = np.broadcast_to(columns, values.shape)[nonzero]
-    return sp.csr_matrix((data, indices, indptr), shape=W.shape)
+    indices = np.broadcast_to(columns.astype(W.indices.dtype), values.shape)[nonzero]
+    replaced = sp.csr_matrix((values[nonzero], indices, indptr), shape=W.shape)
+    # Rows are disjoint and both sides canonical: the sum is a linear merge.
+    return kept + replaced
