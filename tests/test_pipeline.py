@@ -236,3 +236,23 @@ def test_quality_and_pictures(tmp_path):
     assert data["garments"][0]["quality"] == json.loads(json.dumps(quality))
     pytest.importorskip("matplotlib")
     assert (tmp_path / "rd" / "Char_Garments_Shirt.png").is_file()
+
+
+def test_truth_adds_the_error_against_reference_weights(tmp_path):
+    path = tmp_path / "char.usda"
+    c = usdbuild.make_character(str(path))
+    first = tmp_path / "first.usda"
+    transfer_stage(path, first)
+    stage = Usd.Stage.Open(str(first))
+    garment = c.garments[0]
+    joints = list(UsdSkel.Skeleton(stage.GetPrimAtPath(c.skeleton)).GetJointsAttr().Get())
+    api = UsdSkel.BindingAPI(stage.GetPrimAtPath(garment))
+    K = api.GetJointWeightsPrimvar().GetElementSize()
+    idx = np.asarray(api.GetJointIndicesPrimvar().Get()).reshape(-1, K)
+    w = np.asarray(api.GetJointWeightsPrimvar().Get()).reshape(-1, K)
+    dense = np.zeros((len(idx), len(joints)))
+    np.add.at(dense, (np.repeat(np.arange(len(idx)), K), idx.ravel()), w.ravel())
+    np.savez(tmp_path / "truth.npz", joints=np.array(joints[::-1]), **{garment: dense[:, ::-1]})
+    report = transfer_stage(path, tmp_path / "second.usda", truth=tmp_path / "truth.npz")
+    quality = report.garments[0].quality
+    assert quality["error"] < 1e-6 and quality["closest_point"]["error"] >= 0

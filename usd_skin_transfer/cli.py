@@ -57,6 +57,9 @@ def _transfer_parser():
     parser.add_argument("--report", metavar="FILE", help="write a JSON report")
     parser.add_argument("--report-dir", metavar="DIR", help="write report.json (and pictures) here")
     parser.add_argument("--quality", action="store_true", help="compute quality metrics into the report")
+    parser.add_argument("--truth", metavar="NPZ",
+                        help="reference weights (joints + one array per prim path): adds the error "
+                             "against them to the quality figures")
     _common_flags(parser)
     settings = parser.add_argument_group("transfer settings (override defaults, below schema values)")
     for flag, field, kwargs in _SETTING_FLAGS:
@@ -154,7 +157,7 @@ def _run_transfer(args, overrides, progress):
         report = transfer_stage(args.stage, args.output, garments=args.garment, bodies=args.body,
                                 on_existing=args.on_existing, dry_run=args.dry_run,
                                 report=args.report, report_dir=args.report_dir,
-                                quality=args.quality, cli_overrides=overrides)
+                                quality=args.quality, truth=args.truth, cli_overrides=overrides)
     except SkinTransferError as exc:
         # One line on failure; per-garment details are in the JSON report.
         if progress is not None:

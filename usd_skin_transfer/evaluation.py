@@ -245,7 +245,7 @@ def garment_quality(garment_points=None, garment_faces=None, weights=None, body_
         (the full :func:`stretch` dict, or None).
     """
     if result is not None:
-        return pipeline_quality(skeleton, body, garment, result, settings)
+        return pipeline_quality(skeleton, body, garment, result, settings, truth)
     nan = float("nan")
     out = {"stretch_p99": nan, "stretch_p999": nan, "follow": nan, "error": nan,
            "error_reliable": nan, "stretch": None}
@@ -261,7 +261,43 @@ def garment_quality(garment_points=None, garment_faces=None, weights=None, body_
     return out
 
 
-def pipeline_quality(skeleton, body, garment, result, settings=None):
+def load_truth(path, joints):
+    """Reference weights per prim from an ``.npz`` (the format of the shared cases' ``truth.npz``).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Holds ``joints`` (J',) joint paths naming its columns and one (n, J') array per
+        prim path.
+    joints : sequence of str
+        The skeleton's joint order to map the columns to.
+
+    Returns
+    -------
+    dict
+        prim path -> (n, J) float64 array in ``joints`` order.
+    """
+    from .errors import InputError
+
+    try:
+        data = np.load(path)
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{path}: cannot read reference weights ({exc})") from exc
+    names = [str(j) for j in data["joints"]]
+    column = {name: k for k, name in enumerate(joints)}
+    missing = [name for name in names if name not in column]
+    if missing:
+        raise InputError(f"{path}: joints not in the skeleton: {missing[:5]}")
+    out = {}
+    for key in data.files:
+        if key.startswith("/"):
+            W = np.zeros((len(data[key]), len(joints)))
+            W[:, [column[name] for name in names]] = data[key]
+            out[key] = W
+    return out
+
+
+def pipeline_quality(skeleton, body, garment, result, settings=None, truth=None):
     """Quality of a pipeline transfer, with both baselines for scale.
 
     Parameters
@@ -276,6 +312,8 @@ def pipeline_quality(skeleton, body, garment, result, settings=None):
         ``weights`` (n, J).
     settings : TransferSettings-like, optional
         ``max_distance_ratio`` sets D (default 0.05).
+    truth : (n, J) float array, optional
+        Reference weights; adds ``error`` and ``error_reliable`` to every entry.
 
     Returns
     -------
@@ -291,11 +329,18 @@ def pipeline_quality(skeleton, body, garment, result, settings=None):
     ratio = getattr(settings, "max_distance_ratio", DISTANCE_RATIO)
     D = matching_distance(garment.points, ratio)
     keys = ("stretch_p99", "stretch_p999", "follow")
+    if truth is not None:
+        if truth.shape[0] != len(garment.points):
+            from .errors import InputError, prim_message
+
+            raise InputError(prim_message(garment.path, f"reference weights have {truth.shape[0]} rows "
+                                                        f"for {len(garment.points)} points"))
+        keys += ("error", "error_reliable")
 
     def numbers(W):
         q = garment_quality(garment.points, garment.triangles, W, body.points, body.triangles,
-                            body.weights, poses, D=D)
-        return {k: (q[k] if np.isfinite(q[k]) else None) for k in keys}
+                            body.weights, poses, D=D, truth=truth)
+        return {k: (q[k] if q.get(k) is not None and np.isfinite(q[k]) else None) for k in keys}
 
     out = {"poses": [p.name for p in poses]}
     if not poses:
@@ -310,4 +355,4 @@ def pipeline_quality(skeleton, body, garment, result, settings=None):
 
 
 __all__ = ["lbs", "stretch", "follow", "unused_joints", "weight_error",
-           "matching_distance", "garment_quality", "pipeline_quality"]
+           "matching_distance", "garment_quality", "pipeline_quality", "load_truth"]

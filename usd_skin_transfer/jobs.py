@@ -38,7 +38,8 @@ def compute_jobs(stage, plans, result, options):
         Receives one GarmentReport per garment, in plan order.
     options : dict
         ``base`` (TransferSettings), ``overrides`` (dict), ``on_existing``,
-        ``quality`` (bool), ``report_dir`` (path or None).
+        ``quality`` (bool), ``report_dir`` (path or None), ``truth`` (path of
+        reference weights or None).
 
     Returns
     -------
@@ -54,6 +55,10 @@ def compute_jobs(stage, plans, result, options):
     total = sum(len(plan.garments) for plan in plans)
     for plan in plans:
         skeleton = meshdata.read_skeleton(stage, plan.skeleton)
+        if options.get("truth"):
+            from . import evaluation  # only --truth pays for the metrics' imports
+
+            options = dict(options, truth_weights=evaluation.load_truth(options["truth"], skeleton.joints))
         surfaces = {}
         for garment in plan.garments:
             log.info("%s", garment.path, extra={"progress": (len(result.garments) + 1, total)})
@@ -102,9 +107,10 @@ def _garment(stage, plan, garment, skeleton, surfaces, options):
     transfer = _transfer(garment.path, arrays, surface, settings, mask)
     report = GarmentReport.from_transfer(garment.path, plan.skeleton, transfer, settings, sources,
                                          time.perf_counter() - start)
-    if options["quality"]:
+    if options["quality"] or options.get("truth"):
+        truth = options.get("truth_weights", {}).get(garment.path)
         report.quality = quality_hook(skeleton=skeleton, body=body, garment=arrays,
-                                      result=transfer, settings=settings)
+                                      result=transfer, settings=settings, truth=truth)
     if options["report_dir"]:
         picture_hook(options["report_dir"], skeleton=skeleton, body=body, garment=arrays,
                      result=transfer)
@@ -136,7 +142,7 @@ def _surface(stage, plan, prim, skeleton, surfaces):
     return surfaces[key]
 
 
-def quality_hook(*, skeleton, body, garment, result, settings):
+def quality_hook(*, skeleton, body, garment, result, settings, truth=None):
     """Quality metrics for one garment (``GarmentReport.quality``).
 
     Calls ``evaluation.garment_quality(skeleton=SkeletonInfo, body=BodyArrays,
@@ -145,7 +151,7 @@ def quality_hook(*, skeleton, body, garment, result, settings):
     from . import evaluation  # only --quality pays for the metrics' imports
 
     return evaluation.garment_quality(skeleton=skeleton, body=body, garment=garment,
-                                      result=result, settings=settings)
+                                      result=result, settings=settings, truth=truth)
 
 
 def picture_hook(report_dir, *, skeleton, body, garment, result):

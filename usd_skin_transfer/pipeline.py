@@ -28,7 +28,7 @@ ON_EXISTING = ("skip", "overwrite", "error")
 
 def transfer_stage(stage, output=None, *, settings=None, garments=None, bodies=None,
                    on_existing="skip", dry_run=False, report=None, report_dir=None,
-                   quality=False, cli_overrides=None):
+                   quality=False, truth=None, cli_overrides=None):
     """Bind every garment of ``stage`` to its body's skeleton.
 
     Parameters
@@ -52,6 +52,9 @@ def transfer_stage(stage, output=None, *, settings=None, garments=None, bodies=N
         Directory for ``report.json`` (and pictures when available).
     quality : bool
         Fill ``GarmentReport.quality`` through :func:`.jobs.quality_hook`.
+    truth : str or os.PathLike, optional
+        ``.npz`` of reference weights (``joints`` + one array per prim path); adds the
+        error against them to the quality figures (implies ``quality``).
     cli_overrides : dict, optional
         Setting name -> value given on the command line.
 
@@ -74,7 +77,7 @@ def transfer_stage(stage, output=None, *, settings=None, garments=None, bodies=N
         saving.check_output(stage_path, output)
     usd_stage, overlay = _open(stage_path, output)
     options = dict(base=settings or DEFAULT_SETTINGS, overrides=dict(cli_overrides or {}),
-                   on_existing=on_existing, quality=quality, report_dir=report_dir)
+                   on_existing=on_existing, quality=quality, report_dir=report_dir, truth=truth)
     try:
         plans = discovery.discover(usd_stage, garments=garments, bodies=bodies)
         jobs = compute_jobs(usd_stage, plans, result, options)
