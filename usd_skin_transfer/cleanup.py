@@ -29,7 +29,9 @@ def weld_map(V, tolerance):
         Original index of each welded point (its representative).
     """
     n = len(V)
-    pairs = cKDTree(V).query_pairs(max(tolerance, 0.0), output_type="ndarray") if n else np.zeros((0, 2))
+    # An unbalanced, uncompacted tree builds faster and finds the same pairs.
+    tree = cKDTree(V, balanced_tree=False, compact_nodes=False) if n else None
+    pairs = tree.query_pairs(max(tolerance, 0.0), output_type="ndarray") if n else np.zeros((0, 2))
     if len(pairs) == 0:
         return np.arange(n, dtype=np.int64), np.arange(n, dtype=np.int64)
     graph = sp.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))

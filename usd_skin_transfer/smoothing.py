@@ -36,12 +36,21 @@ def adjacency(F, n):
         1 where two vertices share an edge, symmetric, zero diagonal.
     """
     F = np.asarray(F, dtype=np.int64).reshape(-1, 3)
-    i = np.concatenate([F[:, 0], F[:, 1], F[:, 2], F[:, 1], F[:, 2], F[:, 0]])
-    j = np.concatenate([F[:, 1], F[:, 2], F[:, 0], F[:, 0], F[:, 1], F[:, 2]])
-    edge = i != j  # collapsed faces: no self loops
-    A = sp.csr_matrix((np.ones(int(edge.sum())), (i[edge], j[edge])), shape=(n, n))
-    A.data[:] = 1.0  # coo -> csr summed the edges two faces share
-    return A
+    tail, head = np.concatenate([F[:, 0], F[:, 1], F[:, 2]]), np.concatenate([F[:, 1], F[:, 2], F[:, 0]])
+    lo, hi = np.minimum(tail, head), np.maximum(tail, head)
+    # Radix sorts of integer edge keys: the canonical CSR without a coo -> csr
+    # conversion and its per-row sort and duplicate sum.
+    edges = _sorted_unique((lo * n + hi)[lo != hi])  # collapsed faces: no self loops
+    lo, hi = np.divmod(edges, n)
+    directed = _sorted_unique(np.concatenate([edges, hi * n + lo]))
+    rows, cols = np.divmod(directed, n)
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n))])
+    return sp.csr_matrix((np.ones(directed.size), cols.astype(np.int32), indptr), shape=(n, n))
+
+
+def _sorted_unique(keys):
+    keys = np.sort(keys, kind="stable")
+    return keys[np.concatenate([keys[:1] == keys[:1], keys[1:] != keys[:-1]])]
 
 
 def smoothing_region(V, F, seeds, max_distance, adjacency_matrix=None):
@@ -197,14 +206,20 @@ def _replace_rows(W, region, values, columns):
     -------
     W : (n,J) scipy.sparse.csr_matrix, canonical, without explicit zeros
     """
-    kept = W.copy()
-    kept.data[np.repeat(region, np.diff(W.indptr))] = 0.0
-    kept.eliminate_zeros()
+    # Each row comes from one side only, so every entry's slot is its index on
+    # its own side plus the other side's entries in the rows before it.
+    keep = ~np.repeat(region, np.diff(W.indptr)) & (W.data != 0)
+    kept_ptr = np.concatenate([[0], np.cumsum(keep)])[W.indptr]
     nonzero = values != 0
     counts = np.zeros(W.shape[0], dtype=np.int64)
     counts[region] = nonzero.sum(axis=1)
-    indptr = np.concatenate([[0], np.cumsum(counts)])
-    indices = np.broadcast_to(columns.astype(W.indices.dtype), values.shape)[nonzero]
-    replaced = sp.csr_matrix((values[nonzero], indices, indptr), shape=W.shape)
-    # Rows are disjoint and both sides canonical: the sum is a linear merge.
-    return kept + replaced
+    new_ptr = np.concatenate([[0], np.cumsum(counts)])
+    indptr = kept_ptr + new_ptr
+    data = np.empty(indptr[-1])
+    indices = np.empty(indptr[-1], dtype=W.indices.dtype)
+    slots = np.arange(kept_ptr[-1]) + np.repeat(new_ptr[:-1], np.diff(kept_ptr))
+    data[slots], indices[slots] = W.data[keep], W.indices[keep]
+    slots = np.arange(new_ptr[-1]) + np.repeat(kept_ptr[:-1], counts)
+    data[slots] = values[nonzero]
+    indices[slots] = np.broadcast_to(columns.astype(W.indices.dtype), values.shape)[nonzero]
+    return sp.csr_matrix((data, indices, indptr), shape=W.shape)
