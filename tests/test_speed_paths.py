@@ -1,0 +1,129 @@
+"""Each speed path of the numeric core against the plain formulation it replaced."""
+
+import igl
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from meshes import body_and_garment, grid_tube
+from usd_skin_transfer import cleanup, influences, inpainting, smoothing
+from usd_skin_transfer.matching import vertex_normals
+
+
+def scrambled_faces(seed):
+    """Garment faces with random flips, drops, duplicates and a non-manifold fin."""
+    rng = np.random.default_rng(seed)
+    _, _, _, _, F = body_and_garment()
+    F = F.copy()
+    flip = rng.random(len(F)) < rng.random()
+    F[flip] = F[flip, ::-1]
+    F = F[rng.random(len(F)) > 0.3 * rng.random()]
+    if seed % 3 == 1:
+        F = np.vstack([F, F[:5]])
+    if seed % 3 == 2:
+        F = np.vstack([F, [[F[0, 0], F[0, 1], F.max()]]])
+    return np.ascontiguousarray(F[rng.permutation(len(F))], dtype=np.int64)
+
+
+def moebius(k=12):
+    F = []
+    for i in range(k):
+        a, b = 2 * i, 2 * i + 1
+        c, d = (2 * i + 2, 2 * i + 3) if i < k - 1 else (1, 0)
+        F += [[a, b, c], [b, d, c]]
+    return np.array(F, dtype=np.int64)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_oriented_faces_equal_bfs_orient(seed):
+    F = scrambled_faces(seed)
+    assert np.array_equal(cleanup.oriented_faces(F)[0], igl.bfs_orient(F)[0])
+
+
+def test_oriented_faces_fall_back_where_parity_is_undefined():
+    F = moebius()
+    assert cleanup._winding_flips(F)[0] is None
+    assert np.array_equal(cleanup.oriented_faces(F)[0], igl.bfs_orient(F)[0])
+
+
+def test_adjacency_equals_symmetrised_coo():
+    F = scrambled_faces(1)
+    n = F.max() + 2
+    i = np.concatenate([F[:, 0], F[:, 1], F[:, 2]])
+    j = np.concatenate([F[:, 1], F[:, 2], F[:, 0]])
+    A = sp.coo_matrix((np.ones(i.size), (i, j)), shape=(n, n)).tocsr()
+    A = A + A.T
+    A.setdiag(0)
+    A.eliminate_zeros()
+    fast = smoothing.adjacency(F, n)
+    assert np.array_equal(fast.indptr, A.indptr) and np.array_equal(fast.indices, A.indices)
+    assert np.all(fast.data == 1)
+
+
+def test_vertex_normals_equal_add_at_accumulation():
+    _, _, _, V, F = body_and_garment()
+    P = V[F]
+    face_n = np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0])
+    N = np.zeros_like(V)
+    for k in range(3):
+        np.add.at(N, F[:, k], face_n)
+    expected = N / np.linalg.norm(N, axis=1, keepdims=True)
+    assert np.array_equal(vertex_normals(V, F), expected)
+
+
+def test_triangle_terms_equal_gathered_corner_formulas():
+    V, F = grid_tube(14, 9, 1.0, 2.0, flare=0.4)
+    V = V + np.random.default_rng(3).normal(scale=0.02, size=V.shape)
+    P = V[F]
+    cot, double_area = inpainting._corner_cotangents(V, F)
+    assert np.array_equal(double_area, np.linalg.norm(np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]), axis=1))
+    for i in range(3):
+        a, b = P[:, (i + 1) % 3] - P[:, i], P[:, (i + 2) % 3] - P[:, i]
+        assert np.allclose(cot[:, i], np.einsum("ij,ij->i", a, b) / double_area, rtol=1e-13, atol=0)
+
+
+def test_operator_rows_equal_rows_of_the_full_product():
+    V, F = grid_tube(16, 12, 1.0, 2.0, flare=0.3)
+    L = inpainting.cotangent_laplacian(V, F)
+    mass = inpainting.voronoi_mass(V, F)
+    Q = (L @ sp.diags(mass.sum() / mass) @ L - 300.0 * L).tocsr()
+    rows = np.flatnonzero(V[:, 1] > 1.2)
+    got = inpainting.InpaintingOperator(V, F, 300.0).rows(rows)
+    assert abs(got - Q[rows]).max() == 0
+
+
+def test_sparse_and_dense_right_hand_sides_agree():
+    V, F = grid_tube(16, 12, 1.0, 2.0)
+    Q = inpainting.inpainting_operator(V, F, 1e-3)
+    u = np.flatnonzero((V[:, 1] > 0.5) & (V[:, 1] < 1.5))
+    B = sp.random(u.size, 7, density=0.1, format="csc", random_state=4)
+    solve = inpainting.factorize(Q[u][:, u], "auto")
+    assert np.allclose(solve(B), solve(B.toarray()), atol=1e-12)
+    assert np.allclose(solve(B), np.linalg.solve(Q[u][:, u].toarray(), B.toarray()), atol=1e-8)
+
+
+@pytest.mark.parametrize("min_count", [0, 3])
+def test_row_ranks_equal_lexsort(min_count):
+    rng = np.random.default_rng(5)
+    dense = np.round(rng.random((300, 11)) * 4) / 4 * (rng.random((300, 11)) > 0.4)  # many ties
+    W = sp.csr_matrix(dense)
+    rows, ranks = influences._row_ranks(W, min_count)
+    order = np.lexsort((-W.data, rows))
+    expected = np.empty(W.nnz, dtype=np.int64)
+    expected[order] = np.arange(W.nnz) - W.indptr[rows[order]]
+    long_rows = np.diff(W.indptr)[rows] > min_count
+    assert np.array_equal(ranks[long_rows], expected[long_rows])
+
+
+def test_replace_rows_equals_masked_sum():
+    rng = np.random.default_rng(6)
+    W = sp.random(200, 9, density=0.4, format="csr", random_state=7)
+    region = rng.random(200) < 0.4
+    columns = np.array([1, 4, 5, 8])
+    values = rng.random((region.sum(), columns.size)) * (rng.random((region.sum(), columns.size)) > 0.3)
+    replaced = np.zeros((200, 9))
+    replaced[np.ix_(np.flatnonzero(region), columns)] = values
+    expected = W.toarray() * ~region[:, None] + replaced
+    got = smoothing._replace_rows(W, region, values, columns)
+    assert np.array_equal(got.toarray(), expected)
+    assert got.has_canonical_format and np.all(got.data != 0)
