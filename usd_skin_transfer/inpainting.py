@@ -276,8 +276,16 @@ def _kv_sparse(M):
     return _kv_spmatrix(M.data, M.row.astype(np.int64), M.col.astype(np.int64), M.shape)
 
 
+def _kv_lower(A):
+    """Lower triangle of csr ``A`` for CHOLMOD, read off the rows (no tril copy)."""
+    A = sp.csr_matrix(A)
+    rows = np.repeat(np.arange(A.shape[0], dtype=np.int64), np.diff(A.indptr))
+    keep = A.indices <= rows
+    return _kv_spmatrix(A.data[keep], rows[keep], A.indices[keep].astype(np.int64), A.shape)
+
+
 def _factor_cholmod(A):
-    S = _kv_sparse(sp.tril(A))
+    S = _kv_lower(A)
     _cholmod.options["supernodal"] = 2
     factor = _cholmod.symbolic(S)
     _cholmod.numeric(S, factor)
