@@ -145,6 +145,8 @@ def test_progress_only_on_tty(char, monkeypatch):
     monkeypatch.setattr(sys, "stderr", tty)
     assert main([str(path), "--dry-run"]) == 0
     assert "[1/2] /Char/Garments/Shirt" in tty.text and "[2/2]" in tty.text
+    for stage in ("closest point", "smoothing", "influences"):  # this shirt matches everywhere
+        assert f"[1/2] /Char/Garments/Shirt: {stage}" in tty.text
     tty.text = ""
     assert main([str(path), "--dry-run", "--quiet"]) == 0
     assert tty.text == ""

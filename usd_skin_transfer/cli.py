@@ -107,16 +107,26 @@ def _values(parser, pairs):
 
 
 class _ProgressHandler(logging.Handler):
-    """Renders records carrying ``progress=(i, n)`` as one rewritten stderr line."""
+    """One rewritten stderr line: ``[i/n] <garment>: <stage>``.
+
+    Garment records carry ``progress=(i, n)``; the transfer's stage records carry
+    ``stage`` and refine the current garment's line.
+    """
 
     def __init__(self, stream):
         super().__init__(logging.INFO)
         self.stream = stream
-        self.addFilter(lambda record: hasattr(record, "progress"))
+        self.current = ""
+        self.addFilter(lambda record: hasattr(record, "progress") or hasattr(record, "stage"))
 
     def emit(self, record):
-        i, n = record.progress
-        self.stream.write(f"\r\033[K[{i}/{n}] {record.getMessage()}")
+        if hasattr(record, "progress"):
+            i, n = record.progress
+            self.current = f"[{i}/{n}] {record.getMessage()}"
+            line = self.current
+        else:
+            line = f"{self.current}: {record.stage}"
+        self.stream.write(f"\r\033[K{line}")
         self.stream.flush()
 
     def clear(self):
@@ -128,7 +138,8 @@ def _configure_logging(args):
     level = logging.DEBUG if args.debug else logging.ERROR if args.quiet else logging.WARNING
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(logging.Formatter(f"{PROG}: %(levelname)s: %(message)s"))
-    handler.addFilter(lambda record: not hasattr(record, "progress") or args.debug)
+    handler.addFilter(lambda record: not (hasattr(record, "progress") or hasattr(record, "stage"))
+                      or args.debug)
     package = logging.getLogger(__package__)
     package.handlers[:] = [handler]
     package.setLevel(logging.DEBUG if args.debug else logging.INFO)

@@ -76,6 +76,11 @@ def _validate_garment(V, F):
     return V, F
 
 
+def _stage(name):
+    """Announce a stage; front ends (the CLI's progress line) read the ``stage`` attribute."""
+    log.info("%s", name, extra={"stage": name})
+
+
 def _set_rows(W, rows, values):
     """Copy of csr ``W`` with ``rows`` ((r,) int) replaced by csr ``values`` ((r,J))."""
     keep = np.ones(W.shape[0])
@@ -90,6 +95,7 @@ class _Solve:
     def __init__(self, body, V, F, settings, max_distance, mask):
         self.body, self.V, self.F, self.settings, self.D = body, V, F, settings, max_distance
         self.timings = {}
+        _stage("closest point")
         started = time.perf_counter()
         self.F_oriented, _ = cleanup.oriented_faces(F)
         self.labels, self.count = cleanup.vertex_components(F, len(V))
@@ -130,14 +136,15 @@ class _Solve:
 
     def solve(self, piece_ids):
         """Inpaint the unknown vertices of the given pieces."""
-        if not hasattr(self, "Q"):
-            started = time.perf_counter()
-            self.Q = inpainting.InpaintingOperator(self.V, self.F, self.settings.dirichlet_weight)
-            self.timings["laplacian"] = time.perf_counter() - started
         in_pieces = np.isin(self.labels, list(piece_ids)) if piece_ids else np.zeros(len(self.V), bool)
         unknown = in_pieces & ~self.known
         if not unknown.any():
             return
+        if not hasattr(self, "Q"):  # built once, only for garments with something to inpaint
+            _stage("inpainting")
+            started = time.perf_counter()
+            self.Q = inpainting.InpaintingOperator(self.V, self.F, self.settings.dirichlet_weight)
+            self.timings["laplacian"] = time.perf_counter() - started
         X = inpainting.inpaint(self.Q, self.W, unknown, self.settings.solver, self.timings)
         rows = np.flatnonzero(unknown)
         self.W = _set_rows(self.W, rows, X)
@@ -238,11 +245,13 @@ def transfer_weights(V_body, F_body, W_body, V_garment, F_garment, settings=None
     state = _Solve(body, V[welded], cleanup.solve_faces(F, rep), settings, D, mask)
     _anchor_unmatched_pieces(state)
     _unreferenced_weights(state)
+    _stage("smoothing")
     t0 = time.perf_counter()
     A = smoothing.adjacency(state.F, len(state.V))
     region = smoothing.smoothing_region(state.V, state.F, state.inpainted, D, adjacency_matrix=A) & (state.labels >= 0)
     W = smoothing.smooth(state.W, state.F, region, settings.smooth_steps, settings.smooth_strength, adjacency_matrix=A)
     state.timings["smoothing"] = time.perf_counter() - t0
+    _stage("influences")
     t0 = time.perf_counter()
     K = settings.max_influences or body.max_influences
     W = influences.limit_influences(W, K, settings.prune)
