@@ -127,3 +127,15 @@ def test_replace_rows_equals_masked_sum():
     got = smoothing._replace_rows(W, region, values, columns)
     assert np.array_equal(got.toarray(), expected)
     assert got.has_canonical_format and np.all(got.data != 0)
+
+
+@pytest.mark.parametrize("kernel", ["compiled", "triangular"])
+def test_both_sweep_kernels_equal_python_gauss_seidel(kernel):
+    _, _, _, Vg, Fg = body_and_garment()
+    rng = np.random.default_rng(8)
+    W = sp.csr_matrix(rng.random((len(Vg), 4)) * (rng.random((len(Vg), 4)) > 0.5))
+    region = smoothing.smoothing_region(Vg, Fg, Vg[:, 1] < 0.3, 0.05)
+    chosen = smoothing.compiled_kernel() if kernel == "compiled" else smoothing.gauss_seidel_triangular
+    fast = smoothing.smooth(W, Fg, region, 10, 0.2, kernel=chosen)
+    slow = smoothing.smooth(W, Fg, region, 10, 0.2, kernel=smoothing.gauss_seidel_python)
+    assert abs(fast - slow).max() < 1e-12

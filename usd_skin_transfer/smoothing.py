@@ -2,23 +2,27 @@
 
 The region is every inpainted vertex plus every vertex within geodesic
 (edge-path) distance D of one; the sweeps are in-place Gauss-Seidel in vertex
-order, ``w_i ← (1 − s)·w_i + s·mean(w_j, j ∈ 1-ring)``, compiled with numba.
+order, ``w_i ← (1 − s)·w_i + s·mean(w_j, j ∈ 1-ring)``, compiled with numba
+(small regions: one scipy triangular solve per sweep, the same iteration).
 Only the rows touched (region and its 1-ring) and the joints non-zero there
 are gathered into a dense block, so the cost does not grow with J.
 """
 
+import functools
 import logging
+import sys
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
+import scipy.sparse.linalg as spsla
 
 log = logging.getLogger(__name__)
 
-try:
-    import numba
-except ImportError:  # pragma: no cover - numba is a declared dependency
-    numba = None
+# Regions with fewer (rows x joints) cells than this sweep with scipy's
+# triangular solve: numba's import and cache load (~0.5 s and ~50 MiB, once per
+# process) cost more than the slower sweeps (~4 us per 40-joint row).
+_COMPILED_MIN_CELLS = 2_000_000
 
 
 def adjacency(F, n):
@@ -102,28 +106,71 @@ def gauss_seidel_python(W, order, indptr, indices, steps, strength):
                 W[row] = (1.0 - strength) * W[row] + strength * W[nbrs].mean(axis=0)
 
 
-if numba is not None:
-
-    @numba.njit(cache=True, nogil=True)
-    def _gauss_seidel_compiled(W, order, indptr, indices, steps, strength):  # pragma: no cover
-        k = W.shape[1]
-        acc = np.empty(k)
-        for _ in range(steps):
-            for row in order:
-                start = indptr[row]
-                end = indptr[row + 1]
-                if end == start:
-                    continue
-                acc[:] = 0.0
-                for p in range(start, end):
-                    nb = indices[p]
-                    for c in range(k):
-                        acc[c] += W[nb, c]
-                inv = strength / (end - start)
+def _gauss_seidel_loops(W, order, indptr, indices, steps, strength):  # pragma: no cover - compiled
+    k = W.shape[1]
+    acc = np.empty(k)
+    for _ in range(steps):
+        for row in order:
+            start = indptr[row]
+            end = indptr[row + 1]
+            if end == start:
+                continue
+            acc[:] = 0.0
+            for p in range(start, end):
+                nb = indices[p]
                 for c in range(k):
-                    W[row, c] = (1.0 - strength) * W[row, c] + inv * acc[c]
-else:  # pragma: no cover
-    _gauss_seidel_compiled = gauss_seidel_python
+                    acc[c] += W[nb, c]
+            inv = strength / (end - start)
+            for c in range(k):
+                W[row, c] = (1.0 - strength) * W[row, c] + inv * acc[c]
+
+
+@functools.cache
+def compiled_kernel():
+    """The sweeps compiled with numba (imported here, on first need); Python without numba."""
+    try:
+        import numba
+    except ImportError:  # pragma: no cover - numba is a declared dependency
+        return gauss_seidel_python
+    return numba.njit(cache=True, nogil=True)(_gauss_seidel_loops)
+
+
+def gauss_seidel_triangular(W, order, indptr, indices, steps, strength):
+    """The same sweeps, each one sparse triangular solve (scipy; agrees to ~1e-15).
+
+    A sweep in ascending row order reads the new values of earlier rows and the
+    old ones of later rows: (I − s·D⁻¹A_lower) w_new = (1 − s)·w + s·D⁻¹A_rest·w,
+    where A_lower holds the swept neighbours before each row.
+
+    Parameters
+    ----------
+    W : (r,k) float64 array, modified in place
+    order : (s,) int array, ascending
+    indptr, indices : CSR arrays of the row adjacency (local indices)
+    steps : int
+    strength : float
+    """
+    r = W.shape[0]
+    counts = np.diff(indptr)
+    rows = np.repeat(np.arange(r), counts)
+    swept = np.zeros(r, dtype=bool)
+    swept[order[counts[order] > 0]] = True
+    scale = np.divide(strength, counts, out=np.zeros(r), where=swept)[rows]
+    before = (indices < rows) & swept[indices]
+    lower = sp.csr_matrix((np.where(before, scale, 0.0), indices, indptr), shape=(r, r))
+    rest = sp.csr_matrix((np.where(before, 0.0, scale), indices, indptr), shape=(r, r))
+    lower.eliminate_zeros()
+    rest.eliminate_zeros()
+    system = (sp.identity(r, format="csr") - lower).tocsr()
+    keep = np.where(swept, 1.0 - strength, 1.0)[:, None]
+    for _ in range(steps):
+        W[:] = spsla.spsolve_triangular(system, keep * W + rest @ W, lower=True)
+
+
+def _default_kernel(cells):
+    if cells < _COMPILED_MIN_CELLS and "numba" not in sys.modules:
+        return gauss_seidel_triangular
+    return compiled_kernel()
 
 
 def smooth(weights, F, region, steps, strength, kernel=None, adjacency_matrix=None):
@@ -137,7 +184,8 @@ def smooth(weights, F, region, steps, strength, kernel=None, adjacency_matrix=No
     steps : int
     strength : float
     kernel : callable, optional
-        Sweep implementation (defaults to the compiled one); tests pass
+        Sweep implementation; by default the compiled one, or for small regions
+        (while numba is not loaded) :func:`gauss_seidel_triangular`. Tests pass
         :func:`gauss_seidel_python` to cross-check.
     adjacency_matrix : (n,n) scipy.sparse.csr_matrix, optional
         :func:`adjacency` of ``F``, when the caller already has it.
@@ -149,7 +197,6 @@ def smooth(weights, F, region, steps, strength, kernel=None, adjacency_matrix=No
     """
     if steps <= 0 or not region.any():
         return weights
-    kernel = kernel or _gauss_seidel_compiled
     weights = _canonical(weights)
     n = weights.shape[0]
     A = adjacency(F, n) if adjacency_matrix is None else adjacency_matrix
@@ -165,6 +212,7 @@ def smooth(weights, F, region, steps, strength, kernel=None, adjacency_matrix=No
     active = np.unique(block.indices)
     dense = np.ascontiguousarray(block[:, active].toarray())
     del block
+    kernel = kernel or _default_kernel(dense.size)
     # Local adjacency with one row per touched vertex; rows outside the region
     # have no entries. Neighbour order is kept, so the sums are bit-identical.
     order = local[region_idx]
