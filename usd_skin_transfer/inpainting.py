@@ -193,25 +193,6 @@ def inpainting_operator(V, F, dirichlet_weight):
     return InpaintingOperator(V, F, dirichlet_weight).rows(np.arange(V.shape[0]))
 
 
-def unknown_regions(Q, unknown):
-    """Connected components of the unknown rows in the graph of Q.
-
-    Parameters
-    ----------
-    Q : (n,n) scipy.sparse.csr_matrix
-    unknown : (n,) bool array
-
-    Returns
-    -------
-    regions : list of (r,) int64 arrays
-        Vertex indices of each region, small regions batched together.
-    """
-    idx = np.flatnonzero(unknown)
-    if idx.size == 0:
-        return []
-    return [idx[p] for p in _region_positions(Q[idx][:, idx])]
-
-
 def _region_positions(Q_uu):
     """Components of the (u,u) graph as ascending positions, small ones batched."""
     count, labels = csgraph.connected_components(Q_uu, directed=False)
@@ -252,23 +233,6 @@ def factorize(A, solver="auto"):
         return _factor_cholmod(A)
     lu = spla.splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A", options={"SymmetricMode": True})
     return lambda B: lu.solve(B.toarray() if sp.issparse(B) else np.asarray(B, dtype=np.float64))
-
-
-def solve_spd(A, B, solver="auto"):
-    """Solve A X = B for symmetric positive definite sparse A.
-
-    Parameters
-    ----------
-    A : (r,r) scipy.sparse matrix
-    B : (r,k) float64 array or scipy.sparse matrix
-    solver : str
-        ``"cholmod"``, ``"scipy"`` or ``"auto"`` (CHOLMOD when installed).
-
-    Returns
-    -------
-    X : (r,k) float64 array
-    """
-    return factorize(A, solver)(B)
 
 
 def _kv_sparse(M):
