@@ -139,3 +139,11 @@ def test_both_sweep_kernels_equal_python_gauss_seidel(kernel):
     fast = smoothing.smooth(W, Fg, region, 10, 0.2, kernel=chosen)
     slow = smoothing.smooth(W, Fg, region, 10, 0.2, kernel=smoothing.gauss_seidel_python)
     assert abs(fast - slow).max() < 1e-12
+
+
+def test_replace_rows_drops_explicit_zeros_outside_the_region():
+    W = sp.csr_matrix((np.array([0.0, 0.5, 0.25, 0.0]), np.array([0, 2, 1, 3]), np.array([0, 2, 3, 4])), shape=(3, 4))
+    region = np.array([False, True, False])
+    got = smoothing._replace_rows(W, region, np.array([[0.0, 0.7]]), np.array([0, 3]))
+    assert np.array_equal(got.toarray(), [[0, 0, 0.5, 0], [0, 0, 0, 0.7], [0, 0, 0, 0]])
+    assert np.all(got.data != 0)

@@ -256,10 +256,15 @@ def _replace_rows(W, region, values, columns):
     """
     # Each row comes from one side only, so every entry's slot is its index on
     # its own side plus the other side's entries in the rows before it.
-    keep = ~np.repeat(region, np.diff(W.indptr)) & (W.data != 0)
-    kept_ptr = np.concatenate([[0], np.cumsum(keep)])[W.indptr]
+    counts = np.diff(W.indptr)
+    keep = ~np.repeat(region, counts)
+    if np.all(W.data != 0):  # the usual case: per-row counts, no cumsum over every entry
+        kept_ptr = np.concatenate([[0], np.cumsum(np.where(region, 0, counts))])
+    else:
+        keep &= W.data != 0
+        kept_ptr = np.concatenate([[0], np.cumsum(keep)])[W.indptr]
     nonzero = values != 0
-    counts = np.zeros(W.shape[0], dtype=np.int64)
+    counts = np.zeros(W.shape[0], dtype=np.int64)  # new entries per row
     counts[region] = nonzero.sum(axis=1)
     new_ptr = np.concatenate([[0], np.cumsum(counts)])
     indptr = kept_ptr + new_ptr
