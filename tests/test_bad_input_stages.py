@@ -19,20 +19,20 @@ def _body(stage):
     return UsdSkel.BindingAPI(stage.GetPrimAtPath("/Char/Body/Torso"))
 
 
-def nan_points(stage):
+def _poke_point(stage, row, column, value):
     attr = _garment(stage).GetPointsAttr()
     P = np.asarray(attr.Get(), np.float32).copy()
-    P[3] = np.nan
+    P[row, column] = value
     attr.Set(Vt.Vec3fArray.FromNumpy(P))
     return "/Char/Garments/Shirt"
+
+
+def nan_points(stage):
+    return _poke_point(stage, 3, slice(None), np.nan)
 
 
 def infinite_points(stage):
-    attr = _garment(stage).GetPointsAttr()
-    P = np.asarray(attr.Get(), np.float32).copy()
-    P[0, 1] = np.inf
-    attr.Set(Vt.Vec3fArray.FromNumpy(P))
-    return "/Char/Garments/Shirt"
+    return _poke_point(stage, 0, 1, np.inf)
 
 
 def face_index_out_of_range(stage):
