@@ -130,6 +130,23 @@ def test_island_policy_setting(policy, expected):
     assert_valid(result, len(V))
 
 
+def test_hundreds_of_loose_cards_each_get_a_fallback():
+    Vb, Fb, Wb, Vg, Fg = body_and_garment()
+    rng = np.random.default_rng(0)
+    k = 300
+    th, y = rng.uniform(0, 2 * np.pi, k), rng.uniform(0.2, 0.9, k)
+    r = 0.15 + rng.uniform(0.06, 0.12, k)
+    corners = np.array([[0, 0, 0], [0.01, 0, 0], [0.01, 0.02, 0], [0, 0.02, 0]])
+    cards = (np.stack([r * np.cos(th), y, 0.8 * r * np.sin(th)], 1)[:, None] + corners).reshape(-1, 3)
+    faces = (np.arange(k)[:, None, None] * 4 + np.array([[0, 1, 2], [0, 2, 3]])).reshape(-1, 3)
+    V, F = _with_piece(Vg, Fg, cards, faces)
+    result = transfer_weights(Vb, Fb, Wb, V, F)
+    assert len(result.islands) == k + 1
+    unmatched = [i for i in result.islands if i.n_matched == 0]
+    assert unmatched and all(i.policy in ("relax-angle", "nearest-part", "nearest-body") for i in unmatched)
+    assert_valid(result, len(V))
+
+
 def test_unreferenced_and_duplicated_points_get_weights():
     Vb, Fb, Wb, Vg, Fg = body_and_garment()
     stray = np.array([[0.3, 0.5, 0.0], [5.0, 5.0, 5.0]])

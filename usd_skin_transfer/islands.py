@@ -16,7 +16,6 @@ inpainted from them like any other region, so it stays smooth.
 """
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 POLICY_MATCHED = "matched"
 POLICY_RELAX_ANGLE = "relax-angle"
@@ -63,34 +62,6 @@ def nearest_body_anchors(piece, sq_dist, max_distance):
     dist = np.sqrt(sq_dist[piece])
     gap = float(dist.min())
     return piece[dist <= gap + max_distance], gap
-
-
-def nearest_part_anchors(piece, V, weighted, max_distance):
-    """The rim of ``piece`` closest to already weighted garment vertices.
-
-    Parameters
-    ----------
-    piece : (p,) int array
-    V : (n,3) float array
-    weighted : (w,) int array
-        Vertices (of other pieces) whose weights are final.
-    max_distance : float
-        D.
-
-    Returns
-    -------
-    anchors : (a,) int array
-    sources : (a,) int array
-        The weighted vertex each anchor copies.
-    gap : float
-        Closest approach (inf when nothing is weighted yet).
-    """
-    if weighted.size == 0:
-        return piece[:0], piece[:0], np.inf
-    dist, nearest = cKDTree(V[weighted]).query(V[piece])
-    gap = float(dist.min())
-    near = dist <= gap + max_distance
-    return piece[near], weighted[nearest[near]], gap
 
 
 def choose_fallback(policy, part_gap, body_gap):

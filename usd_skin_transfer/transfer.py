@@ -110,6 +110,7 @@ class _Solve:
         self.inpainted = np.zeros(len(V), dtype=bool)
         self.W = sp.diags(self.known.astype(np.float64)) @ self.m["weights"]
         self.reports = {}
+        self.pending = []
 
     def _orient_pieces(self, normals):
         # A piece whose near-body normals mostly oppose the body's was wound inwards.
@@ -126,16 +127,28 @@ class _Solve:
         return int(flip.sum())
 
     def pieces(self):
-        return [np.flatnonzero(self.labels == c) for c in range(self.count)]
+        """Vertex ids of every piece, (count,) list of int arrays, grouped in one sort."""
+        order = np.argsort(self.labels, kind="stable")
+        order = order[self.labels[order] >= 0]
+        return np.split(order, np.flatnonzero(np.diff(self.labels[order])) + 1) if order.size else []
 
     def anchor(self, anchors, weights, policy_name, piece_id, gap=0.0):
+        """Fix ``anchors`` to ``weights`` ((a,J) csr); written in one go by :meth:`flush`."""
         self.known[anchors] = True
         self.fallback[anchors] = True
-        self.W = _set_rows(self.W, anchors, weights)
+        self.pending.append((anchors, weights))
         self.reports[piece_id] = (policy_name, gap)
+
+    def flush(self):
+        # One row replacement for all anchors: per-piece replacement is O(n) each.
+        if self.pending:
+            rows = np.concatenate([a for a, _ in self.pending])
+            self.W = _set_rows(self.W, rows, sp.vstack([w for _, w in self.pending]).tocsr())
+            self.pending = []
 
     def solve(self, piece_ids):
         """Inpaint the unknown vertices of the given pieces."""
+        self.flush()
         in_pieces = np.isin(self.labels, list(piece_ids)) if piece_ids else np.zeros(len(self.V), bool)
         unknown = in_pieces & ~self.known
         if not unknown.any():
@@ -169,26 +182,38 @@ def _anchor_unmatched_pieces(state):
             else:
                 orphan.append(c)
     state.solve([c for c in range(len(pieces)) if c not in orphan])
-    # Attach the closest orphan first: it may become the part another orphan hangs on.
-    while orphan:
-        weighted = np.flatnonzero(state.known & (state.labels >= 0))
-        options = [_fallback_option(state, policy, pieces[c], weighted) + (c,) for c in orphan]
-        gap, name, anchors, weights, c = min(options, key=lambda o: (o[0], o[4]))
-        state.anchor(anchors, weights, name, c, gap)
-        state.solve([c])
-        orphan.remove(c)
+    if orphan:
+        _anchor_orphans(state, policy, pieces, orphan)
+        state.solve(orphan)
 
 
-def _fallback_option(state, policy, piece, weighted):
-    """(gap, policy name, anchors, anchor weights) for an orphan piece."""
-    part_anchors, sources, part_gap = islands.nearest_part_anchors(piece, state.V, weighted, state.D)
-    body_anchors, body_gap = islands.nearest_body_anchors(piece, state.m["sq_dist"], state.D)
-    name = islands.choose_fallback(policy, part_gap, body_gap)
-    if name == islands.POLICY_NEAREST_PART:
-        return part_gap, name, part_anchors, state.W[sources]
-    if name == islands.POLICY_CLOSEST_POINT:
-        return body_gap, name, piece, state.m["weights"][piece]
-    return body_gap, name, body_anchors, state.m["weights"][body_anchors]
+def _anchor_orphans(state, policy, pieces, orphan):
+    """Anchor every orphan piece to the nearer of the weighted garment and the body, in one wave.
+
+    One k-d tree over the weighted vertices serves all orphans, so thousands of loose
+    pieces (hair cards) cost one query, not one tree each.
+    """
+    weighted = np.flatnonzero(state.known & (state.labels >= 0))
+    members = np.concatenate([pieces[c] for c in orphan])
+    if weighted.size:
+        dist, nearest = cKDTree(state.V[weighted]).query(state.V[members])
+    else:
+        dist, nearest = np.full(members.size, np.inf), np.zeros(members.size, dtype=np.int64)
+    at = 0
+    for c in orphan:
+        piece = pieces[c]
+        d, src = dist[at:at + piece.size], nearest[at:at + piece.size]
+        at += piece.size
+        part_gap = float(d.min())
+        body_anchors, body_gap = islands.nearest_body_anchors(piece, state.m["sq_dist"], state.D)
+        name = islands.choose_fallback(policy, part_gap, body_gap)
+        if name == islands.POLICY_NEAREST_PART:
+            near = d <= part_gap + state.D
+            state.anchor(piece[near], state.W[weighted[src[near]]], name, c, part_gap)
+        elif name == islands.POLICY_CLOSEST_POINT:
+            state.anchor(piece, state.m["weights"][piece], name, c, body_gap)
+        else:
+            state.anchor(body_anchors, state.m["weights"][body_anchors], name, c, body_gap)
 
 
 def _unreferenced_weights(state):
