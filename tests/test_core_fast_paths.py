@@ -128,3 +128,19 @@ def test_vertex_normals_point_outwards_on_tube():
     radial = V.copy()
     radial[:, 1] = 0
     assert np.all(np.einsum("ij,ij->i", N, radial) > 0)
+
+
+def test_weld_map_matches_brute_force_with_clusters_of_copies():
+    import scipy.sparse.csgraph as csgraph
+    from scipy.spatial.distance import cdist
+
+    from usd_skin_transfer import cleanup
+
+    rng = np.random.default_rng(0)
+    P = rng.random((800, 3))
+    P = np.vstack([P, P[:100], P[:30] + 1e-12, np.zeros((200, 3))])  # copies, near copies, a cluster
+    P = P[rng.permutation(len(P))]
+    rep, welded = cleanup.weld_map(P, 1e-9)
+    _, labels = csgraph.connected_components(sp.csr_matrix(cdist(P, P) <= 1e-9), directed=False)
+    _, expected_welded, expected_rep = np.unique(labels, return_index=True, return_inverse=True)
+    assert np.array_equal(rep, expected_rep) and np.array_equal(welded, expected_welded)

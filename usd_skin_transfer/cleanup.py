@@ -29,15 +29,43 @@ def weld_map(V, tolerance):
         Original index of each welded point (its representative).
     """
     n = len(V)
+    if n == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    # Identical points first: a cluster of k copies (exports park unused points at the
+    # origin) would hand the tree k² pairs; the copies are welded exactly instead.
+    first = _first_identical(V)
+    distinct = np.flatnonzero(first == np.arange(n))
     # An unbalanced, uncompacted tree builds faster and finds the same pairs.
-    tree = cKDTree(V, balanced_tree=False, compact_nodes=False) if n else None
-    pairs = tree.query_pairs(max(tolerance, 0.0), output_type="ndarray") if n else np.zeros((0, 2))
+    tree = cKDTree(V[distinct], balanced_tree=False, compact_nodes=False)
+    pairs = distinct[tree.query_pairs(max(tolerance, 0.0), output_type="ndarray")].reshape(-1, 2)
+    pairs = np.vstack([pairs, np.column_stack([np.arange(n), first])[first != np.arange(n)]])
     if len(pairs) == 0:
         return np.arange(n, dtype=np.int64), np.arange(n, dtype=np.int64)
     graph = sp.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
     _, labels = csgraph.connected_components(graph, directed=False)
     _, welded, rep = np.unique(labels, return_index=True, return_inverse=True)
     return rep.astype(np.int64), welded.astype(np.int64)
+
+
+def _first_identical(V):
+    """For every point, the lowest index of a bit-identical point ((n,) int64).
+
+    Only rows sharing an x coordinate can be identical, so the exact row comparison
+    runs on those few.
+    """
+    n = len(V)
+    first = np.arange(n, dtype=np.int64)
+    order = np.argsort(V[:, 0], kind="stable")
+    equal = V[order[1:], 0] == V[order[:-1], 0]
+    shared = np.zeros(n, dtype=bool)
+    shared[1:] |= equal
+    shared[:-1] |= equal
+    candidates = np.sort(order[shared])
+    if candidates.size:
+        rows = np.ascontiguousarray(V[candidates]).view(np.dtype((np.void, V.dtype.itemsize * 3))).ravel()
+        _, lowest, group = np.unique(rows, return_index=True, return_inverse=True)
+        first[candidates] = candidates[lowest[group.ravel()]]
+    return first
 
 
 def solve_faces(F, rep):
