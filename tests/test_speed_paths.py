@@ -147,3 +147,22 @@ def test_replace_rows_drops_explicit_zeros_outside_the_region():
     got = smoothing._replace_rows(W, region, np.array([[0.0, 0.7]]), np.array([0, 3]))
     assert np.array_equal(got.toarray(), [[0, 0, 0.5, 0], [0, 0, 0, 0.7], [0, 0, 0, 0]])
     assert np.all(got.data != 0)
+
+
+def test_edge_lengths_equal_gathered_norms():
+    _, _, _, V, F = body_and_garment()
+    A = smoothing.adjacency(F, len(V))
+    rows = np.repeat(np.arange(len(V)), np.diff(A.indptr))
+    assert np.array_equal(smoothing.edge_lengths(V, A), np.linalg.norm(V[rows] - V[A.indices], axis=1))
+
+
+def test_smoothing_region_equals_full_dijkstra():
+    _, _, _, V, F = body_and_garment()
+    A = smoothing.adjacency(F, len(V))
+    rows = np.repeat(np.arange(len(V)), np.diff(A.indptr))
+    lengths = np.maximum(np.linalg.norm(V[rows] - V[A.indices], axis=1), 1e-300)
+    seeds = V[:, 1] < 0.3
+    graph = sp.csr_matrix((lengths, A.indices, A.indptr), shape=A.shape)
+    dist = sp.csgraph.dijkstra(graph, indices=np.flatnonzero(seeds), min_only=True)
+    for D in (0.02, 0.05, 0.2):
+        assert np.array_equal(smoothing.smoothing_region(V, F, seeds, D), seeds | (dist <= D))

@@ -42,14 +42,14 @@ def adjacency(F, n):
     F = np.asarray(F, dtype=np.int64).reshape(-1, 3)
     tail, head = np.concatenate([F[:, 0], F[:, 1], F[:, 2]]), np.concatenate([F[:, 1], F[:, 2], F[:, 0]])
     lo, hi = np.minimum(tail, head), np.maximum(tail, head)
-    # Radix sorts of integer edge keys: the canonical CSR without a coo -> csr
-    # conversion and its per-row sort and duplicate sum.
+    # A radix sort of integer edge keys gives each edge once, sorted (the upper
+    # triangle in canonical CSR); adding its transpose (a counting-sort
+    # transpose and a linear merge) fills in the lower one without a second sort.
     edges = _sorted_unique((lo * n + hi)[lo != hi])  # collapsed faces: no self loops
     lo, hi = np.divmod(edges, n)
-    directed = _sorted_unique(np.concatenate([edges, hi * n + lo]))
-    rows, cols = np.divmod(directed, n)
-    indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n))])
-    return sp.csr_matrix((np.ones(directed.size), cols.astype(np.int32), indptr), shape=(n, n))
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(lo, minlength=n))])
+    upper = sp.csr_matrix((np.ones(edges.size), hi.astype(np.int32), indptr), shape=(n, n))
+    return (upper + upper.T).tocsr()
 
 
 def _sorted_unique(keys):
@@ -78,13 +78,36 @@ def smoothing_region(V, F, seeds, max_distance, adjacency_matrix=None):
     if not seeds.any() or max_distance <= 0:
         return region
     A = adjacency(F, len(V)) if adjacency_matrix is None else adjacency_matrix
-    rows = np.repeat(np.arange(A.shape[0]), np.diff(A.indptr))
-    lengths = np.linalg.norm(V[rows] - V[A.indices], axis=1)
+    lengths = edge_lengths(V, A)
     # Zero-length edges (duplicated points) would be dropped as "no edge" by csgraph.
     graph = sp.csr_matrix((np.maximum(lengths, 1e-300), A.indices, A.indptr), shape=A.shape)
     dist = csgraph.dijkstra(graph, indices=np.flatnonzero(seeds), min_only=True, limit=max_distance)
     region |= np.isfinite(dist)
     return region
+
+
+def edge_lengths(V, A):
+    """Length of every stored edge of ``A``, in its CSR order.
+
+    Parameters
+    ----------
+    V : (n,3) float array
+    A : (n,n) scipy.sparse.csr_matrix
+
+    Returns
+    -------
+    lengths : (nnz,) float64 array
+    """
+    # Per coordinate on contiguous columns, the row side repeated rather than
+    # gathered: the sums of np.linalg.norm(V[i] - V[j], axis=1) in its order
+    # (x² + y², then + z²), bit for bit, without (nnz,3) strided temporaries.
+    counts = np.diff(A.indptr)
+    squared = np.zeros(A.indices.size)
+    for d in range(3):
+        x = np.ascontiguousarray(V[:, d], dtype=np.float64)
+        delta = np.repeat(x, counts) - x[A.indices]
+        squared += delta * delta
+    return np.sqrt(squared)
 
 
 def gauss_seidel_python(W, order, indptr, indices, steps, strength):
