@@ -166,3 +166,27 @@ def test_smoothing_region_equals_full_dijkstra():
     dist = sp.csgraph.dijkstra(graph, indices=np.flatnonzero(seeds), min_only=True)
     for D in (0.02, 0.05, 0.2):
         assert np.array_equal(smoothing.smoothing_region(V, F, seeds, D), seeds | (dist <= D))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_vertex_components_equal_unique_relabel(seed):
+    F = scrambled_faces(seed)
+    n = int(F.max()) + 3  # trailing points in no face
+    _, labels = sp.csgraph.connected_components(
+        sp.coo_matrix((np.ones(2 * len(F)), (np.r_[F[:, 0], F[:, 1]], np.r_[F[:, 1], F[:, 2]])), shape=(n, n)),
+        directed=False)
+    referenced = np.isin(np.arange(n), F)
+    expected = np.full(n, -1)
+    used, expected[referenced] = np.unique(labels[referenced], return_inverse=True)
+    got, count = cleanup.vertex_components(F, n)
+    assert np.array_equal(got, expected) and count == used.size
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_dense_ranks_equal_unique_inverse(seed):
+    rng = np.random.default_rng(seed)
+    labels = rng.integers(0, 50, 300) * rng.integers(1, 4)  # gaps, values above n at times
+    selected = rng.random(300) < 0.7
+    used, inverse = np.unique(labels[selected], return_inverse=True)
+    ranks, count = cleanup._dense_ranks(labels, selected)
+    assert np.array_equal(ranks[selected], inverse) and np.all(ranks[~selected] == -1) and count == used.size

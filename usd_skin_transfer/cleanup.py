@@ -151,8 +151,8 @@ def _winding_flips(F):
     # Components are numbered by their lowest node, so the pair {f, f'} of a patch
     # is named by its seed's side, in the order of the patches' lowest faces.
     seed_side = np.minimum(side[:m], side[m:])
-    _, patch = np.unique(seed_side, return_inverse=True)
-    return side[m:] < side[:m], patch.astype(np.int64)
+    patch, _ = _dense_ranks(seed_side, np.ones(m, dtype=bool))
+    return side[m:] < side[:m], patch
 
 
 def vertex_components(F, n):
@@ -174,12 +174,32 @@ def vertex_components(F, n):
     referenced[F.ravel()] = True
     i = np.concatenate([F[:, 0], F[:, 1]])
     j = np.concatenate([F[:, 1], F[:, 2]])
-    graph = sp.coo_matrix((np.ones(i.size), (i, j)), shape=(n, n))
+    graph = sp.coo_matrix((np.ones(i.size, dtype=np.int8), (i, j)), shape=(n, n))
     _, labels = csgraph.connected_components(graph, directed=False)
-    labels = labels.astype(np.int64)
-    labels[~referenced] = -1
-    used, labels[referenced] = np.unique(labels[referenced], return_inverse=True)
-    return labels, int(used.size)
+    labels, count = _dense_ranks(labels, referenced)
+    return labels, count
+
+
+def _dense_ranks(labels, selected):
+    """Rank of each selected label among the distinct selected labels; -1 elsewhere.
+
+    The ``return_inverse`` of ``np.unique(labels[selected])``, from a presence
+    table instead of a sort.
+
+    Parameters
+    ----------
+    labels : (n,) non-negative int array
+    selected : (n,) bool array
+
+    Returns
+    -------
+    ranks : (n,) int64 array
+    count : int
+    """
+    present = np.zeros(int(labels.max(initial=-1)) + 1, dtype=bool)
+    present[labels[selected]] = True
+    rank = np.cumsum(present) - 1
+    return np.where(selected, rank[labels], -1).astype(np.int64), int(np.count_nonzero(present))
 
 
 def bounding_diagonal(V):
