@@ -190,3 +190,18 @@ def test_dense_ranks_equal_unique_inverse(seed):
     used, inverse = np.unique(labels[selected], return_inverse=True)
     ranks, count = cleanup._dense_ranks(labels, selected)
     assert np.array_equal(ranks[selected], inverse) and np.all(ranks[~selected] == -1) and count == used.size
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_weld_map_equals_full_tree_pairs(seed):
+    from scipy.spatial import cKDTree
+    rng = np.random.default_rng(seed)
+    V = np.round(rng.random((400, 3)) * 8) / 8  # a lattice: many shared coordinates
+    V = np.vstack([V, V[:60] + rng.normal(scale=1e-4, size=(60, 3)), V[:20]])
+    for tolerance in (0.0, 1e-4, 0.13):
+        pairs = cKDTree(V).query_pairs(tolerance, output_type="ndarray")
+        graph = sp.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(V), len(V)))
+        _, labels = sp.csgraph.connected_components(graph, directed=False)
+        _, welded, rep = np.unique(labels, return_index=True, return_inverse=True)
+        got_rep, got_welded = cleanup.weld_map(V, tolerance)
+        assert np.array_equal(got_rep, rep) and np.array_equal(got_welded, welded)

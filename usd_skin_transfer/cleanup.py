@@ -35,9 +35,13 @@ def weld_map(V, tolerance):
     # origin) would hand the tree k² pairs; the copies are welded exactly instead.
     first = _first_identical(V)
     distinct = np.flatnonzero(first == np.arange(n))
-    # An unbalanced, uncompacted tree builds faster and finds the same pairs.
-    tree = cKDTree(V[distinct], balanced_tree=False, compact_nodes=False)
-    pairs = distinct[tree.query_pairs(max(tolerance, 0.0), output_type="ndarray")].reshape(-1, 2)
+    tolerance = max(tolerance, 0.0)
+    near = distinct[_weld_candidates(V[distinct], tolerance)]
+    pairs = np.zeros((0, 2), dtype=np.int64)
+    if near.size > 1:
+        # An unbalanced, uncompacted tree builds faster and finds the same pairs.
+        tree = cKDTree(V[near], balanced_tree=False, compact_nodes=False)
+        pairs = near[tree.query_pairs(tolerance, output_type="ndarray")].reshape(-1, 2)
     pairs = np.vstack([pairs, np.column_stack([np.arange(n), first])[first != np.arange(n)]])
     if len(pairs) == 0:
         return np.arange(n, dtype=np.int64), np.arange(n, dtype=np.int64)
@@ -45,6 +49,28 @@ def weld_map(V, tolerance):
     _, labels = csgraph.connected_components(graph, directed=False)
     _, welded, rep = np.unique(labels, return_index=True, return_inverse=True)
     return rep.astype(np.int64), welded.astype(np.int64)
+
+
+def _weld_candidates(V, tolerance):
+    """Points that may lie within ``tolerance`` of another one ((c,) int64, ascending).
+
+    Two such points differ by at most ``tolerance`` along every axis, so in
+    the order along an axis every gap between them is that small too: a point
+    with both gaps wider has no partner. Sifting axis by axis leaves the few
+    near-duplicates for the kd-tree instead of the whole garment.
+    """
+    candidates = np.arange(len(V), dtype=np.int64)
+    for d in range(V.shape[1]):
+        if candidates.size < 2:
+            break
+        x = V[candidates, d]
+        order = np.argsort(x, kind="stable")
+        close = np.diff(x[order]) <= tolerance
+        near = np.zeros(candidates.size, dtype=bool)
+        near[order[1:][close]] = True
+        near[order[:-1][close]] = True
+        candidates = candidates[near]
+    return candidates
 
 
 def _first_identical(V):
