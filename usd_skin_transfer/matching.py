@@ -153,7 +153,7 @@ class BodySurface:
         return weights, normals
 
 
-def match(body, V_garment, N_garment, max_distance, max_angle, allow_flipped, contact_distance=0.0):
+def match(body, V_garment, N_garment, max_distance, max_angle, allow_flipped):
     """Closest-point match of every garment vertex against the body.
 
     Parameters
@@ -168,8 +168,6 @@ def match(body, V_garment, N_garment, max_distance, max_angle, allow_flipped, co
         θ in degrees.
     allow_flipped : bool
         Accept normals pointing the opposite way.
-    contact_distance : float
-        Closer than this, the angle test is waived.
 
     Returns
     -------
@@ -184,7 +182,6 @@ def match(body, V_garment, N_garment, max_distance, max_angle, allow_flipped, co
     cos = np.einsum("ij,ij->i", N_garment, body_normals)
     within_distance = sq_dist <= max_distance * max_distance
     within_angle = angle_ok(cos, N_garment, body_normals, max_angle, allow_flipped)
-    within_angle |= sq_dist <= contact_distance * contact_distance
     return {
         "weights": weights,
         "sq_dist": sq_dist,
