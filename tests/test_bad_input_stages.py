@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from pxr import Sdf, Usd, UsdGeom, UsdSkel, Vt
+from pxr import Sdf, UsdGeom, UsdSkel, Vt
 
 import usdbuild
 from test_pipeline import snapshot

@@ -6,7 +6,7 @@ import pytest
 import scipy.sparse as sp
 
 from meshes import body_and_garment, grid_tube
-from usd_skin_transfer import influences, inpainting, smoothing
+from usd_skin_transfer import influences, inpainting, laplacian, smoothing
 from usd_skin_transfer.matching import BodySurface, vertex_normals
 
 
@@ -41,18 +41,18 @@ def test_interpolated_weights_match_dense_barycentric_blend():
 
 def test_cotangent_laplacian_and_mass_match_libigl():
     V, F = grid_tube(12, 9, 1.0, 2.0, flare=0.4)
-    L = inpainting.cotangent_laplacian(V, F)
+    L = laplacian.cotangent_laplacian(V, F)
     assert abs(L - igl.cotmatrix(V, F)).max() < 1e-10
     M = igl.massmatrix(V, F, igl.MASSMATRIX_TYPE_VORONOI).diagonal()
-    assert np.allclose(inpainting.voronoi_mass(V, F), M, rtol=1e-10)
+    assert np.allclose(laplacian.voronoi_mass(V, F), M, rtol=1e-10)
 
 
 def test_degenerate_triangles_keep_the_laplacian_finite():
     V = np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0], [1, 1, 0], [1, 1, 0]], float)
     F = np.array([[0, 1, 3], [1, 2, 3], [0, 2, 1], [3, 4, 1]])  # a zero-area and a sliver face
-    L = inpainting.cotangent_laplacian(V, F)
+    L = laplacian.cotangent_laplacian(V, F)
     assert np.all(np.isfinite(L.data))
-    assert np.all(inpainting.voronoi_mass(V, F) > 0)
+    assert np.all(laplacian.voronoi_mass(V, F) > 0)
 
 
 @pytest.mark.parametrize("solver", ["cholmod", "scipy"])

@@ -6,7 +6,7 @@ import pytest
 import scipy.sparse as sp
 
 from meshes import body_and_garment, grid_tube
-from usd_skin_transfer import cleanup, influences, inpainting, smoothing
+from usd_skin_transfer import cleanup, influences, inpainting, laplacian, smoothing
 from usd_skin_transfer.matching import vertex_normals
 
 
@@ -75,7 +75,7 @@ def test_triangle_terms_equal_gathered_corner_formulas():
     V, F = grid_tube(14, 9, 1.0, 2.0, flare=0.4)
     V = V + np.random.default_rng(3).normal(scale=0.02, size=V.shape)
     P = V[F]
-    cot, double_area = inpainting._corner_cotangents(V, F)
+    cot, double_area = laplacian._corner_cotangents(V, F)
     assert np.array_equal(double_area, np.linalg.norm(np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]), axis=1))
     for i in range(3):
         a, b = P[:, (i + 1) % 3] - P[:, i], P[:, (i + 2) % 3] - P[:, i]
@@ -84,8 +84,8 @@ def test_triangle_terms_equal_gathered_corner_formulas():
 
 def test_operator_rows_equal_rows_of_the_full_product():
     V, F = grid_tube(16, 12, 1.0, 2.0, flare=0.3)
-    L = inpainting.cotangent_laplacian(V, F)
-    mass = inpainting.voronoi_mass(V, F)
+    L = laplacian.cotangent_laplacian(V, F)
+    mass = laplacian.voronoi_mass(V, F)
     Q = (L @ sp.diags(mass.sum() / mass) @ L - 300.0 * L).tocsr()
     rows = np.flatnonzero(V[:, 1] > 1.2)
     got = inpainting.InpaintingOperator(V, F, 300.0).rows(rows)
