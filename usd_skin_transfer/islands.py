@@ -13,9 +13,14 @@ inpainted from them like any other region, so it stays smooth.
 * ``nearest-body``: the piece's rim closest to the body takes the body's weights
   there, however far (hair standing off the scalp).
 * ``closest-point``: every vertex of the piece copies the body (last resort).
+
+:func:`anchor_unmatched_pieces` applies them: pieces with matches (or relax-angle
+anchors) are solved first, then every orphan is anchored in one wave to the nearer
+of those weighted parts and the body, and solved.
 """
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 POLICY_MATCHED = "matched"
 POLICY_RELAX_ANGLE = "relax-angle"
@@ -87,3 +92,62 @@ def choose_fallback(policy, part_gap, body_gap):
         return POLICY_NEAREST_PART if np.isfinite(part_gap) else POLICY_NEAREST_BODY
     # auto: attach to whichever is closer, the rest of the garment or the body.
     return POLICY_NEAREST_PART if part_gap <= body_gap else POLICY_NEAREST_BODY
+
+
+def anchor_unmatched_pieces(state):
+    """Give every piece with no matched vertex anchors, then solve everything.
+
+    Parameters
+    ----------
+    state : transfer._Solve
+        The garment's solve: ``labels`` (n,) piece ids, ``known`` (n,) bool, ``mask``
+        (n,) bool, ``m`` (the match dict), ``V`` (n,3), ``D``, ``W`` (n,J) csr,
+        ``settings``, and the methods ``pieces()``, ``anchor(...)`` and ``solve(...)``.
+    """
+    policy = state.settings.island_policy
+    pieces = state.pieces()
+    orphan = []
+    for c, piece in enumerate(pieces):
+        if state.known[piece].any():
+            state.reports[c] = (POLICY_MATCHED, 0.0)
+        elif policy == "closest-point":
+            state.anchor(piece, state.m["weights"][piece], POLICY_CLOSEST_POINT, c)
+        else:
+            anchors = relax_angle_anchors(piece, state.m["within_distance"], state.mask)
+            if anchors.size:
+                state.anchor(anchors, state.m["weights"][anchors], POLICY_RELAX_ANGLE, c)
+            else:
+                orphan.append(c)
+    state.solve([c for c in range(len(pieces)) if c not in orphan])
+    if orphan:
+        _anchor_orphans(state, policy, pieces, orphan)
+        state.solve(orphan)
+
+
+def _anchor_orphans(state, policy, pieces, orphan):
+    """Anchor every orphan piece to the nearer of the weighted garment and the body, in one wave.
+
+    One k-d tree over the weighted vertices serves all orphans, so thousands of loose
+    pieces (hair cards) cost one query, not one tree each.
+    """
+    weighted = np.flatnonzero(state.known & (state.labels >= 0))
+    members = np.concatenate([pieces[c] for c in orphan])
+    if weighted.size:
+        dist, nearest = cKDTree(state.V[weighted]).query(state.V[members])
+    else:
+        dist, nearest = np.full(members.size, np.inf), np.zeros(members.size, dtype=np.int64)
+    at = 0
+    for c in orphan:
+        piece = pieces[c]
+        d, src = dist[at:at + piece.size], nearest[at:at + piece.size]
+        at += piece.size
+        part_gap = float(d.min())
+        body_anchors, body_gap = nearest_body_anchors(piece, state.m["sq_dist"], state.D)
+        name = choose_fallback(policy, part_gap, body_gap)
+        if name == POLICY_NEAREST_PART:
+            near = d <= part_gap + state.D
+            state.anchor(piece[near], state.W[weighted[src[near]]], name, c, part_gap)
+        elif name == POLICY_CLOSEST_POINT:
+            state.anchor(piece, state.m["weights"][piece], name, c, body_gap)
+        else:
+            state.anchor(body_anchors, state.m["weights"][body_anchors], name, c, body_gap)

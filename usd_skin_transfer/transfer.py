@@ -165,57 +165,6 @@ class _Solve:
         self.inpainted[rows] = True
 
 
-def _anchor_unmatched_pieces(state):
-    """Give every piece with no matched vertex anchors, then solve everything."""
-    policy = state.settings.island_policy
-    pieces = state.pieces()
-    orphan = []
-    for c, piece in enumerate(pieces):
-        if state.known[piece].any():
-            state.reports[c] = (islands.POLICY_MATCHED, 0.0)
-        elif policy == "closest-point":
-            state.anchor(piece, state.m["weights"][piece], islands.POLICY_CLOSEST_POINT, c)
-        else:
-            anchors = islands.relax_angle_anchors(piece, state.m["within_distance"], state.mask)
-            if anchors.size:
-                state.anchor(anchors, state.m["weights"][anchors], islands.POLICY_RELAX_ANGLE, c)
-            else:
-                orphan.append(c)
-    state.solve([c for c in range(len(pieces)) if c not in orphan])
-    if orphan:
-        _anchor_orphans(state, policy, pieces, orphan)
-        state.solve(orphan)
-
-
-def _anchor_orphans(state, policy, pieces, orphan):
-    """Anchor every orphan piece to the nearer of the weighted garment and the body, in one wave.
-
-    One k-d tree over the weighted vertices serves all orphans, so thousands of loose
-    pieces (hair cards) cost one query, not one tree each.
-    """
-    weighted = np.flatnonzero(state.known & (state.labels >= 0))
-    members = np.concatenate([pieces[c] for c in orphan])
-    if weighted.size:
-        dist, nearest = cKDTree(state.V[weighted]).query(state.V[members])
-    else:
-        dist, nearest = np.full(members.size, np.inf), np.zeros(members.size, dtype=np.int64)
-    at = 0
-    for c in orphan:
-        piece = pieces[c]
-        d, src = dist[at:at + piece.size], nearest[at:at + piece.size]
-        at += piece.size
-        part_gap = float(d.min())
-        body_anchors, body_gap = islands.nearest_body_anchors(piece, state.m["sq_dist"], state.D)
-        name = islands.choose_fallback(policy, part_gap, body_gap)
-        if name == islands.POLICY_NEAREST_PART:
-            near = d <= part_gap + state.D
-            state.anchor(piece[near], state.W[weighted[src[near]]], name, c, part_gap)
-        elif name == islands.POLICY_CLOSEST_POINT:
-            state.anchor(piece, state.m["weights"][piece], name, c, body_gap)
-        else:
-            state.anchor(body_anchors, state.m["weights"][body_anchors], name, c, body_gap)
-
-
 def _unreferenced_weights(state):
     """Points in no face copy the nearest weighted garment point (or the body)."""
     loose = np.flatnonzero(state.labels < 0)
@@ -268,7 +217,7 @@ def transfer_weights(V_body, F_body, W_body, V_garment, F_garment, settings=None
             raise InputError(f"inpaint mask has shape {inpaint_mask.shape} for {len(V)} points")
         np.logical_or.at(mask, rep, inpaint_mask)
     state = _Solve(body, V[welded], cleanup.solve_faces(F, rep), settings, D, mask)
-    _anchor_unmatched_pieces(state)
+    islands.anchor_unmatched_pieces(state)
     _unreferenced_weights(state)
     _stage("smoothing")
     t0 = time.perf_counter()
