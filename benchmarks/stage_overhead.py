@@ -10,7 +10,7 @@ by side and alternating in one process:
 
 Prints both medians and the overhead ratio (target: stage ≤ 1.2 × arrays).
 
-    python benchmarks/stage_overhead.py --sizes 50k 200k --repeat 3 --formats usdc usda
+    python benchmarks/stage_overhead.py --sizes 50k,200k --repeat 3 --formats usdc usda
 """
 
 import argparse
@@ -90,14 +90,16 @@ def run(size, repeat, directory, fmt):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--sizes", nargs="*", default=["50k", "200k"], type=synthetic.parse_size)
+    parser.add_argument("--sizes", default="50k,200k",
+                        help="comma-separated garment sizes (as benchmarks/speed.py)")
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--formats", nargs="*", default=["usdc", "usda"], choices=["usdc", "usda"])
     args = parser.parse_args(argv)
     print("file   garment v  median of arrays-only and whole-stage runs (body 50k vertices, 50 joints)")
     with tempfile.TemporaryDirectory() as directory:
+        sizes = [synthetic.parse_size(s) for s in args.sizes.split(",") if s.strip()]
         for fmt in args.formats:
-            for size in args.sizes:
+            for size in sizes:
                 run(size, args.repeat, directory, fmt)
     return 0
 
