@@ -29,6 +29,16 @@ def test_closest_point_matches_brute_force():
     assert np.allclose(np.sum((point - P) ** 2, axis=1), sq, atol=1e-12)
 
 
+def test_threaded_closest_point_queries_equal_one_call(monkeypatch):
+    from usd_skin_transfer import matching
+    Vb, Fb, Wb, Vg, _ = body_and_garment()
+    body = BodySurface(Vb, Fb, Wb)
+    whole = body._tree.squared_distance(body.V, body.F, np.ascontiguousarray(Vg))
+    monkeypatch.setattr(matching, "QUERY_CHUNK", 37)  # many uneven chunks on the pool
+    split = body.closest_points(Vg)
+    assert all(np.array_equal(a, b) for a, b in zip(whole, split))
+
+
 def test_interpolated_weights_match_dense_barycentric_blend():
     Vb, Fb, Wb, Vg, _ = body_and_garment()
     body = BodySurface(Vb, Fb, Wb)

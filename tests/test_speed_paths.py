@@ -37,13 +37,24 @@ def moebius(k=12):
 @pytest.mark.parametrize("seed", range(8))
 def test_oriented_faces_equal_bfs_orient(seed):
     F = scrambled_faces(seed)
-    assert np.array_equal(cleanup.oriented_faces(F)[0], igl.bfs_orient(F)[0])
+    assert np.array_equal(cleanup.oriented_faces(F), igl.bfs_orient(F)[0])
+
+
+def test_consistent_winding_skips_the_patch_search(monkeypatch):
+    _, _, _, _, F = body_and_garment()
+    F = np.ascontiguousarray(F, dtype=np.int64)
+    flipped = F.copy()
+    flipped[7] = flipped[7, ::-1]
+    assert cleanup._consistently_wound(F) and not cleanup._consistently_wound(flipped)
+    assert not cleanup._consistently_wound(np.vstack([F, F[:1]]))  # a doubled face
+    monkeypatch.setattr(cleanup, "_winding_flips", None)  # the fast path must not need it
+    assert np.array_equal(cleanup.oriented_faces(F), igl.bfs_orient(F)[0])
 
 
 def test_oriented_faces_fall_back_where_parity_is_undefined():
     F = moebius()
     assert cleanup._winding_flips(F)[0] is None
-    assert np.array_equal(cleanup.oriented_faces(F)[0], igl.bfs_orient(F)[0])
+    assert np.array_equal(cleanup.oriented_faces(F), igl.bfs_orient(F)[0])
 
 
 def test_adjacency_equals_symmetrised_coo():

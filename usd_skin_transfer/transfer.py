@@ -97,7 +97,7 @@ class _Solve:
         self.timings = {}
         _stage("closest point")
         started = time.perf_counter()
-        self.F_oriented, _ = cleanup.oriented_faces(F)
+        self.F_oriented = cleanup.oriented_faces(F)
         self.labels, self.count = cleanup.vertex_components(F, len(V))
         normals = vertex_normals(V, self.F_oriented)
         self.m = match(body, V, normals, max_distance, settings.max_angle, settings.allow_flipped_normals)
