@@ -6,7 +6,7 @@ import pytest
 import scipy.sparse as sp
 
 from meshes import body_and_garment, grid_tube
-from usd_skin_transfer import cleanup, influences, inpainting, laplacian, smoothing
+from usd_skin_transfer import cleanup, influences, inpainting, kernels, laplacian, smoothing
 from usd_skin_transfer.matching import vertex_normals
 
 
@@ -49,6 +49,28 @@ def test_consistent_winding_skips_the_patch_search(monkeypatch):
     assert not cleanup._consistently_wound(np.vstack([F, F[:1]]))  # a doubled face
     monkeypatch.setattr(cleanup, "_winding_flips", None)  # the fast path must not need it
     assert np.array_equal(cleanup.oriented_faces(F), igl.bfs_orient(F)[0])
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_compiled_orientation_equals_bfs_orient(seed, monkeypatch):
+    monkeypatch.setattr(cleanup, "_COMPILED_MIN_FACES", 0)
+    F = scrambled_faces(seed)
+    assert np.array_equal(cleanup.oriented_faces(F), igl.bfs_orient(F)[0])
+    python = kernels.winding_flips(F, int(F.max()) + 1)  # the uncompiled twin
+    numpy_flips = cleanup._winding_flips(F)[0]
+    if python[0] < 0:
+        assert numpy_flips is None
+    else:
+        assert np.array_equal(python.astype(bool), numpy_flips)
+
+
+def test_compiled_orientation_declines_where_parity_is_undefined(monkeypatch):
+    monkeypatch.setattr(cleanup, "_COMPILED_MIN_FACES", 0)
+    F = moebius()
+    assert cleanup._compiled_flips(F) is None
+    assert np.array_equal(cleanup.oriented_faces(F), igl.bfs_orient(F)[0])
+    doubled = np.array([[0, 1, 2], [0, 2, 1], [1, 0, 3]])  # the same three points twice
+    assert cleanup._compiled_flips(doubled) is None and cleanup._winding_flips(doubled)[0] is None
 
 
 def test_oriented_faces_fall_back_where_parity_is_undefined():

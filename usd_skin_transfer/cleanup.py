@@ -9,8 +9,14 @@ map back to the original points.
 import igl
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.csgraph as csgraph
+from scipy.sparse import csgraph
 from scipy.spatial import cKDTree
+
+from . import kernels
+
+# Faces above which the orientation search runs compiled even before numba is
+# loaded: the numpy double cover costs ~1.5 s at 2M faces, the loop ~0.1 s.
+_COMPILED_MIN_FACES = 500_000
 
 
 def weld_map(V, tolerance):
@@ -128,7 +134,7 @@ def oriented_faces(F):
     F = np.ascontiguousarray(F, dtype=np.int64)
     if len(F) == 0 or _consistently_wound(F):
         return F
-    flip, _ = _winding_flips(F)
+    flip = _compiled_flips(F) if len(F) >= _COMPILED_MIN_FACES or kernels.numba_loaded() else _winding_flips(F)[0]
     if flip is None:  # a case where bfs_orient's visiting order matters: let it decide
         return igl.bfs_orient(F)[0]
     oriented = F.copy()
@@ -150,6 +156,15 @@ def _consistently_wound(F):
     n = int(F.max()) + 1
     counts = sp.coo_matrix((np.ones(tail.size, dtype=np.int32), (tail, head)), shape=(n, n)).tocsr()
     return bool(counts.data.max() == 1)
+
+
+def _compiled_flips(F):
+    """:func:`_winding_flips`'s flips from :func:`kernels.winding_flips`; None where it declines."""
+    tail, head = F.ravel(), F[:, [1, 2, 0]].ravel()
+    if np.any(tail == head):
+        return None
+    flip = kernels.compiled(kernels.winding_flips)(F, int(F.max()) + 1)
+    return None if flip[0] < 0 else flip.astype(bool)
 
 
 def _winding_flips(F):

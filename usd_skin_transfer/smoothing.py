@@ -8,14 +8,14 @@ Only the rows touched (region and its 1-ring) and the joints non-zero there
 are gathered into a dense block, so the cost does not grow with J.
 """
 
-import functools
 import logging
-import sys
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spsla
+from scipy.sparse import csgraph
+
+from . import kernels
 
 log = logging.getLogger(__name__)
 
@@ -129,33 +129,9 @@ def gauss_seidel_python(W, order, indptr, indices, steps, strength):
                 W[row] = (1.0 - strength) * W[row] + strength * W[nbrs].mean(axis=0)
 
 
-def _gauss_seidel_loops(W, order, indptr, indices, steps, strength):  # pragma: no cover - compiled
-    k = W.shape[1]
-    acc = np.empty(k)
-    for _ in range(steps):
-        for row in order:
-            start = indptr[row]
-            end = indptr[row + 1]
-            if end == start:
-                continue
-            acc[:] = 0.0
-            for p in range(start, end):
-                nb = indices[p]
-                for c in range(k):
-                    acc[c] += W[nb, c]
-            inv = strength / (end - start)
-            for c in range(k):
-                W[row, c] = (1.0 - strength) * W[row, c] + inv * acc[c]
-
-
-@functools.cache
 def compiled_kernel():
-    """The sweeps compiled with numba (imported here, on first need); Python without numba."""
-    try:
-        import numba
-    except ImportError:  # pragma: no cover - numba is a declared dependency
-        return gauss_seidel_python
-    return numba.njit(cache=True, nogil=True)(_gauss_seidel_loops)
+    """The sweeps compiled with numba (imported on first need)."""
+    return kernels.compiled(kernels.gauss_seidel_sweeps)
 
 
 def gauss_seidel_triangular(W, order, indptr, indices, steps, strength):
@@ -191,7 +167,7 @@ def gauss_seidel_triangular(W, order, indptr, indices, steps, strength):
 
 
 def _default_kernel(cells):
-    if cells < _COMPILED_MIN_CELLS and "numba" not in sys.modules:
+    if cells < _COMPILED_MIN_CELLS and not kernels.numba_loaded():
         return gauss_seidel_triangular
     return compiled_kernel()
 

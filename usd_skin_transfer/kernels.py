@@ -1,0 +1,125 @@
+"""Loops compiled with numba, for the stages where numpy needs several passes.
+
+Each kernel is plain Python over numpy arrays, so it also runs uncompiled
+(tests cross-check it that way and against the numpy formulation it speeds
+up). :func:`compiled` imports numba on first need only: its import and cache
+load cost about 0.5 s and 50 MiB once per process, more than small garments
+save, so callers choose the kernel by size.
+"""
+
+import functools
+import sys
+
+import numpy as np
+
+
+def numba_loaded():
+    """True when numba is already imported in this process (the load is paid)."""
+    return "numba" in sys.modules
+
+
+@functools.cache
+def compiled(kernel):
+    """``kernel`` compiled with numba (cached on disk); the Python function without numba."""
+    try:
+        import numba
+    except ImportError:  # pragma: no cover - numba is a declared dependency
+        return kernel
+    return numba.njit(cache=True, nogil=True)(kernel)
+
+
+def gauss_seidel_sweeps(W, order, indptr, indices, steps, strength):  # pragma: no cover - compiled
+    """In-place sweeps ``w_i ← (1 − s)·w_i + s·mean(w_j)`` over ``order`` ((r,k) W)."""
+    k = W.shape[1]
+    acc = np.empty(k)
+    for _ in range(steps):
+        for row in order:
+            start = indptr[row]
+            end = indptr[row + 1]
+            if end == start:
+                continue
+            acc[:] = 0.0
+            for p in range(start, end):
+                nb = indices[p]
+                for c in range(k):
+                    acc[c] += W[nb, c]
+            inv = strength / (end - start)
+            for c in range(k):
+                W[row, c] = (1.0 - strength) * W[row, c] + inv * acc[c]
+
+
+def winding_flips(F, n):  # pragma: no cover - compiled
+    """Faces to reverse so each patch winds like its lowest face, by breadth-first search.
+
+    A patch is faces joined across edges that have exactly two faces. The flip
+    of a face relative to its patch's lowest face does not depend on the visiting
+    order, so this equals the double-cover components of ``cleanup``.
+
+    Parameters
+    ----------
+    F : (m,3) int64 array, no face with a repeated corner
+    n : int, number of points
+
+    Returns
+    -------
+    flip : (m,) int8 array
+        1 to reverse the face, 0 to keep it; ``flip[0] == -1`` when parity is
+        undefined (a non-orientable patch, or two faces on the same three points
+        across an edge).
+    """
+    m = F.shape[0]
+    start = np.zeros(n + 1, dtype=np.int64)
+    for f in range(m):
+        for k in range(3):
+            start[F[f, k] + 1] += 1
+    for v in range(n):
+        start[v + 1] += start[v]
+    fill = start[:-1].copy()
+    # Half-edges by tail point: the face of each and the point it runs to, side
+    # by side so the scans below read contiguous memory.
+    out_face = np.empty(3 * m, dtype=np.int64)
+    out_head = np.empty(3 * m, dtype=np.int64)
+    for f in range(m):
+        for k in range(3):
+            a = F[f, k]
+            out_face[fill[a]] = f
+            out_head[fill[a]] = F[f, (k + 1) % 3]
+            fill[a] += 1
+    flip = np.full(m, -1, dtype=np.int8)
+    queue = np.empty(m, dtype=np.int64)
+    for seed in range(m):
+        if flip[seed] >= 0:
+            continue
+        flip[seed] = 0
+        queue[0] = seed
+        first, last = 0, 1
+        while first < last:
+            f = queue[first]
+            first += 1
+            for k in range(3):
+                a, b = F[f, k], F[f, (k + 1) % 3]
+                faces, other, same_way = 0, -1, 0
+                for p in range(start[a], start[a + 1]):
+                    if out_head[p] == b:
+                        faces += 1
+                        if out_face[p] != f:
+                            other, same_way = out_face[p], 1
+                for p in range(start[b], start[b + 1]):
+                    if out_head[p] == a:
+                        faces += 1
+                        other, same_way = out_face[p], 0
+                if faces != 2 or other < 0:
+                    continue
+                c = F[f, (k + 2) % 3]
+                if c == F[other, 0] or c == F[other, 1] or c == F[other, 2]:
+                    flip[0] = -1  # the same three points: bfs_orient's visiting order decides
+                    return flip
+                want = flip[f] ^ same_way
+                if flip[other] < 0:
+                    flip[other] = want
+                    queue[last] = other
+                    last += 1
+                elif flip[other] != want:
+                    flip[0] = -1
+                    return flip
+    return flip
