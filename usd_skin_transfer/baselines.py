@@ -10,7 +10,7 @@ import logging
 
 import numpy as np
 
-from . import reference
+from . import reference, reference_matching
 
 log = logging.getLogger(__name__)
 
@@ -31,8 +31,8 @@ def closest_point_weights(garment_points, body_points, body_faces, body_weights)
         Barycentric blend of the closest triangle's vertex weights.
     """
     F = np.asarray(body_faces, dtype=np.int64)
-    _, tri, bary = reference.reference_closest_point(body_points, F, garment_points)
-    return reference.interpolate_barycentric(body_weights, bary, tri, F)
+    _, tri, bary = reference_matching.reference_closest_point(body_points, F, garment_points)
+    return reference_matching.interpolate_barycentric(body_weights, bary, tri, F)
 
 
 def plain_method_weights(garment_points, garment_faces, body_points, body_faces, body_weights):
