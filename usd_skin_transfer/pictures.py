@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .evaluation import stretch
+from .metrics import stretch
 
 log = logging.getLogger(__name__)
 
@@ -88,7 +88,7 @@ def face_stretch(stretch_result, pose_index):
     Parameters
     ----------
     stretch_result : dict
-        Output of :func:`usd_skin_transfer.evaluation.stretch`.
+        Output of :func:`usd_skin_transfer.metrics.stretch`.
     pose_index : int
 
     Returns
@@ -104,7 +104,7 @@ def worst_pose(stretch_results):
     Parameters
     ----------
     stretch_results : sequence of dict
-        :func:`usd_skin_transfer.evaluation.stretch` outputs for the same poses.
+        :func:`usd_skin_transfer.metrics.stretch` outputs for the same poses.
 
     Returns
     -------
@@ -200,7 +200,7 @@ def transfer_picture(path, title, points, faces, status, closest_weights, our_we
     -------
     Path
     """
-    from .evaluation import lbs
+    from .metrics import lbs
 
     methods = (("closest point", closest_weights), ("ours", our_weights))
     results = [stretch(points, faces, W, poses) for _, W in methods]
@@ -210,5 +210,7 @@ def transfer_picture(path, title, points, faces, status, closest_weights, our_we
     return garment_picture(path, title, points, faces, status, panels, axes)
 
 
-__all__ = ["garment_picture", "transfer_picture", "project", "status_face_colors",
-           "face_stretch", "worst_pose"]
+__all__ = [
+    "face_stretch", "garment_picture", "project", "status_face_colors", "transfer_picture",
+    "worst_pose",
+]
