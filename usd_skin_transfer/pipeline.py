@@ -13,10 +13,10 @@ Order of work, so a failure anywhere leaves every file as it was:
 import logging
 import os
 
-from pxr import Sdf, Tf, Usd
+from pxr import Sdf, Usd
 
 from . import __version__, authoring, discovery, saving, verification
-from .errors import AuthoringError, InputError, SkinTransferError
+from .errors import AuthoringError, SkinTransferError
 from .jobs import compute_jobs
 from .report import StageReport
 from .settings import DEFAULT_SETTINGS
@@ -171,16 +171,9 @@ def _write_reports(result, report, report_dir):
 
 def _open_layer(path):
     """The stage's root layer, or InputError for a missing or non-USD file."""
-    if not os.path.isfile(path):
-        raise InputError(f"{path}: no such file")
-    try:
-        layer = Sdf.Layer.FindOrOpen(path)
-    except Tf.ErrorException as exc:
-        log.debug("cannot open %s: %s", path, exc)
-        raise InputError(f"{path}: not a USD file, or it cannot be parsed") from None
-    if layer is None:
-        raise InputError(f"{path}: not a readable USD file")
-    return layer
+    return saving.open_existing(path, Sdf.Layer.FindOrOpen,
+                                parse_error="not a USD file, or it cannot be parsed",
+                                open_error="not a readable USD file")
 
 
 def _dirty_layers(stage):

@@ -1,6 +1,8 @@
-"""Write layers to disk all or nothing: checks first, then temps, then ``os.replace``.
+"""Layer files on disk: open inputs, write layers all or nothing.
 
-Every layer is exported to a hidden sibling temp file, keeping the file's mode
+:func:`open_existing` opens an input file with USD's failures raised as
+``InputError``.  Writes go checks first, then temps, then ``os.replace``:
+every layer is exported to a hidden sibling temp file, keeping the file's mode
 and, for ``.usd``, its current encoding; only when every export succeeded are
 the temps moved over their files. On any failure the temps are removed and the
 files are left as they were.
@@ -14,12 +16,53 @@ import tempfile
 
 from pxr import Ar, Sdf, Tf
 
-from .errors import SaveError, prim_message
+from .errors import InputError, SaveError, prim_message
 
 log = logging.getLogger(__name__)
 
 #: Extensions an output layer may have.
 OUTPUT_EXTENSIONS = (".usda", ".usdc", ".usd")
+
+
+# --------------------------------------------------------------------------- opening
+
+
+def open_existing(path, opener, *, parse_error, open_error):
+    """``opener(path)`` on a file that exists, with USD's failures raised as ``InputError``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    opener : callable
+        ``str -> object or None``, e.g. ``Sdf.Layer.FindOrOpen`` or ``Usd.Stage.Open``.
+    parse_error : str
+        Message when ``opener`` raises ``Tf.ErrorException``; ``{exc}`` in it
+        becomes the exception's text.
+    open_error : str
+        Message when ``opener`` returns None.
+
+    Returns
+    -------
+    object
+        What ``opener`` returned.
+
+    Raises
+    ------
+    InputError
+        ``"<path>: no such file"``, or ``"<path>: "`` followed by one of the messages.
+    """
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise InputError(f"{path}: no such file")
+    try:
+        opened = opener(path)
+    except Tf.ErrorException as exc:
+        log.debug("cannot open %s: %s", path, exc)
+        # from None: the message says what is wrong; USD's own text is in the debug log.
+        raise InputError(f"{path}: {parse_error.format(exc=exc)}") from None
+    if opened is None:
+        raise InputError(f"{path}: {open_error}")
+    return opened
 
 
 # --------------------------------------------------------------------------- checks

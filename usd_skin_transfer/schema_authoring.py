@@ -7,14 +7,19 @@ saves its root layer through :mod:`.saving`.
 """
 
 import logging
-import os
 
-from pxr import Sdf, Tf, Usd
+from pxr import Sdf, Usd
 
 from . import saving
-from .errors import InputError, SaveError, SchemaError, prim_message
-from .schema_definition import (API_NAME, NAMESPACE, PROPERTIES, SCHEMA_REGISTERED, SOURCE_REL,
-                                normalise)
+from .errors import SaveError, SchemaError, prim_message
+from .schema_definition import (
+    API_NAME,
+    NAMESPACE,
+    PROPERTIES,
+    SCHEMA_REGISTERED,
+    SOURCE_REL,
+    normalise,
+)
 
 log = logging.getLogger(__name__)
 
@@ -156,15 +161,9 @@ def apply_api(stage, prim_paths, values=None):
 
 def _open_stage(stage_path):
     """Open ``stage_path`` with the root layer as edit target, or raise ``InputError``."""
-    path = os.fspath(stage_path)
-    if not os.path.isfile(path):
-        raise InputError(f"{path}: no such file")
-    try:
-        stage = Usd.Stage.Open(path)
-    except Tf.ErrorException as exc:
-        raise InputError(f"{path}: cannot be opened as USD ({exc})") from None
-    if stage is None:
-        raise InputError(f"{path}: cannot be opened as USD")
+    stage = saving.open_existing(stage_path, Usd.Stage.Open,
+                                 parse_error="cannot be opened as USD ({exc})",
+                                 open_error="cannot be opened as USD")
     stage.SetEditTarget(stage.GetRootLayer())
     return stage
 
