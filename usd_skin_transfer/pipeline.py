@@ -76,8 +76,9 @@ def transfer_stage(stage, output=None, *, settings=None, garments=None, bodies=N
     if output:
         saving.check_output(stage_path, output)
     usd_stage, overlay = _open(stage_path, output)
-    options = dict(base=settings or DEFAULT_SETTINGS, overrides=dict(cli_overrides or {}),
-                   on_existing=on_existing, quality=quality, report_dir=report_dir, truth=truth)
+    options = {"base": settings or DEFAULT_SETTINGS, "overrides": dict(cli_overrides or {}),
+               "on_existing": on_existing, "quality": quality, "report_dir": report_dir,
+               "truth": truth}
     try:
         plans = discovery.discover(usd_stage, garments=garments, bodies=bodies)
         jobs = compute_jobs(usd_stage, plans, result, options)
