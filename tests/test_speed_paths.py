@@ -162,6 +162,29 @@ def test_replace_rows_equals_masked_sum():
     assert got.has_canonical_format and np.all(got.data != 0)
 
 
+@pytest.mark.parametrize("compiled", [True, False])
+def test_replace_rows_kernel_equals_numpy(compiled):
+    rng = np.random.default_rng(9)
+    W = sp.random(300, 12, density=0.3, format="csr", random_state=3)
+    W.data[::7] = 0.0  # explicit zeros are dropped on both sides
+    region = rng.random(300) < 0.5
+    columns = np.array([0, 2, 3, 7, 11], dtype=W.indices.dtype)
+    values = rng.random((region.sum(), columns.size)) * (rng.random((region.sum(), columns.size)) > 0.4)
+    expected = smoothing._replace_rows(W, region, values, columns)
+    replace = kernels.compiled(kernels.replace_rows) if compiled else kernels.replace_rows
+    indptr, indices, data = replace(W.indptr, W.indices, W.data, region, values, columns)
+    assert np.array_equal(indptr, expected.indptr) and np.array_equal(indices, expected.indices)
+    assert np.array_equal(data, expected.data)
+
+
+def test_dense_block_equals_sliced_toarray():
+    W = sp.random(400, 30, density=0.1, format="csr", random_state=4)
+    rows = np.flatnonzero(np.random.default_rng(2).random(400) < 0.3)
+    dense, active = smoothing._dense_block(W, rows)
+    assert np.array_equal(active, np.unique(W[rows].indices))
+    assert np.array_equal(dense, W[rows][:, active].toarray()) and dense.flags.c_contiguous
+
+
 @pytest.mark.parametrize("kernel", ["compiled", "triangular"])
 def test_both_sweep_kernels_equal_python_gauss_seidel(kernel):
     _, _, _, Vg, Fg = body_and_garment()

@@ -123,3 +123,53 @@ def winding_flips(F, n):  # pragma: no cover - compiled
                     flip[0] = -1
                     return flip
     return flip
+
+
+def replace_rows(indptr, indices, data, region, values, columns):  # pragma: no cover - compiled
+    """CSR arrays of a matrix whose ``region`` rows are replaced by dense ``values``.
+
+    Parameters
+    ----------
+    indptr, indices, data : canonical CSR arrays of the (n,J) input
+    region : (n,) bool array
+    values : (r,a) float64 array, one row per region row in ascending order
+    columns : (a,) int array, ascending, the columns of ``values``
+
+    Returns
+    -------
+    new_indptr, new_indices, new_data : CSR arrays, explicit zeros dropped
+    """
+    n = region.size
+    new_indptr = np.zeros(n + 1, dtype=np.int64)
+    k = 0
+    for row in range(n):
+        count = 0
+        if region[row]:
+            for c in range(values.shape[1]):
+                if values[k, c] != 0.0:
+                    count += 1
+            k += 1
+        else:
+            for p in range(indptr[row], indptr[row + 1]):
+                if data[p] != 0.0:
+                    count += 1
+        new_indptr[row + 1] = new_indptr[row] + count
+    new_indices = np.empty(new_indptr[n], dtype=indices.dtype)
+    new_data = np.empty(new_indptr[n], dtype=np.float64)
+    k = 0
+    for row in range(n):
+        q = new_indptr[row]
+        if region[row]:
+            for c in range(values.shape[1]):
+                if values[k, c] != 0.0:
+                    new_indices[q] = columns[c]
+                    new_data[q] = values[k, c]
+                    q += 1
+            k += 1
+        else:
+            for p in range(indptr[row], indptr[row + 1]):
+                if data[p] != 0.0:
+                    new_indices[q] = indices[p]
+                    new_data[q] = data[p]
+                    q += 1
+    return new_indptr, new_indices, new_data

@@ -207,10 +207,7 @@ def smooth(weights, F, region, steps, strength, kernel=None, adjacency_matrix=No
     rows = np.flatnonzero(touched)
     local = np.full(n, -1, dtype=np.int64)
     local[rows] = np.arange(rows.size)
-    block = weights[rows]
-    active = np.unique(block.indices)
-    dense = np.ascontiguousarray(block[:, active].toarray())
-    del block
+    dense, active = _dense_block(weights, rows)
     kernel = kernel or _default_kernel(dense.size)
     # Local adjacency with one row per touched vertex; rows outside the region
     # have no entries. Neighbour order is kept, so the sums are bit-identical.
@@ -220,7 +217,32 @@ def smooth(weights, F, region, steps, strength, kernel=None, adjacency_matrix=No
     indptr = np.concatenate([[0], np.cumsum(counts)])
     indices = local[neighbours]  # region rows are ascending, so already in indptr order
     kernel(dense, order, indptr, indices, int(steps), float(strength))
+    if kernels.numba_loaded():  # one pass instead of a dozen over every entry
+        arrays = kernels.compiled(kernels.replace_rows)(
+            weights.indptr, weights.indices, weights.data, region, dense[order], active.astype(weights.indices.dtype)
+        )
+        return sp.csr_matrix(arrays[::-1], shape=weights.shape)
     return _replace_rows(weights, region, dense[order], active)
+
+
+def _dense_block(W, rows):
+    """Rows of canonical csr ``W`` as a dense block over the joints they use.
+
+    Returns
+    -------
+    dense : (r,a) float64 array, C order
+    active : (a,) int64 array, ascending
+    """
+    starts, ends = W.indptr[rows], W.indptr[rows + 1]
+    entries = _ranges(starts, ends)
+    cols = W.indices[entries]
+    used = np.zeros(W.shape[1], dtype=bool)
+    used[cols] = True
+    active = np.flatnonzero(used)
+    slot = np.cumsum(used) - 1
+    dense = np.zeros((rows.size, active.size))
+    dense[np.repeat(np.arange(rows.size), ends - starts), slot[cols]] = W.data[entries]
+    return dense, active
 
 
 def _canonical(W):
