@@ -261,3 +261,18 @@ def test_weld_map_equals_full_tree_pairs(seed):
         _, welded, rep = np.unique(labels, return_index=True, return_inverse=True)
         got_rep, got_welded = cleanup.weld_map(V, tolerance)
         assert np.array_equal(got_rep, rep) and np.array_equal(got_welded, welded)
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_normal_and_triangle_kernels_equal_numpy(compiled):
+    from usd_skin_transfer import matching, settings
+    V, F = grid_tube(40, 30, 1.0, 2.0, flare=0.6)
+    F = np.vstack([F, [[0, 0, 1]], [[2, 3, 2]]]).astype(np.int64)  # collapsed faces: the clamped branches
+    V = V + np.random.default_rng(5).normal(scale=1e-3, size=V.shape)
+    run = kernels.compiled if compiled else (lambda kernel: kernel)
+    N, magnitude = run(kernels.face_normal_sums)(V, F)
+    N_np, magnitude_np = matching._face_normal_sums(V, F)
+    assert np.array_equal(N, N_np) and np.array_equal(magnitude, magnitude_np)
+    terms = run(kernels.triangle_terms)(V, F, float(settings.TOLERANCES.max_cotangent))
+    numpy_terms = laplacian._triangle_terms(V, F)  # numba is loaded, but this mesh is below the threshold
+    assert all(np.array_equal(a, b) for a, b in zip(terms, numpy_terms))

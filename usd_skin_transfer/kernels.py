@@ -173,3 +173,72 @@ def replace_rows(indptr, indices, data, region, values, columns):  # pragma: no 
                     new_data[q] = data[p]
                     q += 1
     return new_indptr, new_indices, new_data
+
+
+def face_normal_sums(V, F):  # pragma: no cover - compiled
+    """Per-point sums of face normals (length 2·area) and of their lengths.
+
+    Adds corner 0 of every face first, then corners 1 and 2, as ``np.bincount``
+    over ``F.T.ravel()`` does, so the sums are the same bit for bit.
+
+    Parameters
+    ----------
+    V : (n,3) float64 array
+    F : (m,3) int64 array
+
+    Returns
+    -------
+    N : (n,3) float64 array
+    magnitude : (n,) float64 array
+    """
+    m = F.shape[0]
+    normals = np.empty((m, 3))
+    lengths = np.empty(m)
+    for f in range(m):
+        i, j, k = F[f, 0], F[f, 1], F[f, 2]
+        a0, a1, a2 = V[j, 0] - V[i, 0], V[j, 1] - V[i, 1], V[j, 2] - V[i, 2]
+        b0, b1, b2 = V[k, 0] - V[i, 0], V[k, 1] - V[i, 1], V[k, 2] - V[i, 2]
+        x, y, z = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+        normals[f, 0], normals[f, 1], normals[f, 2] = x, y, z
+        lengths[f] = np.sqrt(x * x + y * y + z * z)
+    N = np.zeros((V.shape[0], 3))
+    magnitude = np.zeros(V.shape[0])
+    for c in range(3):
+        for f in range(m):
+            v = F[f, c]
+            N[v, 0] += normals[f, 0]
+            N[v, 1] += normals[f, 1]
+            N[v, 2] += normals[f, 2]
+            magnitude[v] += lengths[f]
+    return N, magnitude
+
+
+def triangle_terms(V, F, max_cotangent):  # pragma: no cover - compiled
+    """``laplacian._triangle_terms`` in one pass: cotangents (3,m), 2·areas (m,), squared edges (3,m)."""
+    m = F.shape[0]
+    cot = np.empty((3, m))
+    double_area = np.empty(m)
+    sq = np.empty((3, m))
+    tiny = np.finfo(np.float64).tiny
+    P = np.empty((3, 3))
+    for f in range(m):
+        for i in range(3):
+            for d in range(3):
+                P[i, d] = V[F[f, i], d]
+        a0, a1, a2 = P[1, 0] - P[0, 0], P[1, 1] - P[0, 1], P[1, 2] - P[0, 2]
+        b0, b1, b2 = P[2, 0] - P[0, 0], P[2, 1] - P[0, 1], P[2, 2] - P[0, 2]
+        x, y, z = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+        double_area[f] = np.sqrt(x * x + y * y + z * z)
+        for i in range(3):
+            p, q = (i + 2) % 3, (i + 1) % 3
+            e0, e1, e2 = P[p, 0] - P[q, 0], P[p, 1] - P[q, 1], P[p, 2] - P[q, 2]
+            sq[i, f] = e0 * e0 + e1 * e1 + e2 * e2
+        floor = max(max(sq[0, f], sq[1, f]), sq[2, f]) / max_cotangent
+        safe_area = max(double_area[f], max(floor, tiny))
+        for i in range(3):
+            p, q = (i + 1) % 3, (i + 2) % 3
+            a0, a1, a2 = P[p, 0] - P[i, 0], P[p, 1] - P[i, 1], P[p, 2] - P[i, 2]
+            b0, b1, b2 = P[q, 0] - P[i, 0], P[q, 1] - P[i, 1], P[q, 2] - P[i, 2]
+            value = ((a0 * b0 + a2 * b2) + a1 * b1) / safe_area
+            cot[i, f] = min(max(value, -max_cotangent), max_cotangent)
+    return cot, double_area, sq

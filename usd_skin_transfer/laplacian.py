@@ -8,7 +8,12 @@ so M⁻¹ exists at vertices in no proper triangle.
 import numpy as np
 import scipy.sparse as sp
 
+from . import kernels
 from .settings import TOLERANCES
+
+# Faces from which the per-triangle terms are computed by the compiled loop once
+# numba is loaded (one pass instead of ~40 numpy passes over (m,) arrays).
+COMPILED_MIN_FACES = 100_000
 
 
 def _corner_cotangents(V, F):
@@ -37,6 +42,10 @@ def _triangle_terms(V, F):
     by corner into contiguous (m,) rows: the same arithmetic as on ``V[F]``
     (m,3,3), without its strided length-3 reductions.
     """
+    if len(F) >= COMPILED_MIN_FACES and kernels.numba_loaded():
+        terms = kernels.compiled(kernels.triangle_terms)
+        return terms(np.ascontiguousarray(V, dtype=np.float64), np.ascontiguousarray(F, dtype=np.int64),
+                     float(TOLERANCES.max_cotangent))
     corner = [[np.ascontiguousarray(V[:, d])[F[:, i]] for d in range(3)] for i in range(3)]
 
     def diff(i, j):  # corner i minus corner j, per coordinate

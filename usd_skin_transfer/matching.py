@@ -12,6 +12,7 @@ import igl
 import numpy as np
 import scipy.sparse as sp
 
+from . import kernels
 from .errors import InputError
 from .settings import TOLERANCES
 
@@ -21,6 +22,8 @@ log = logging.getLogger(__name__)
 # the GIL but balances each call statically, so far-off queries leave a core
 # idle; many smaller calls on a pool keep both busy (1M queries: 3.1 -> 2.2 s).
 QUERY_CHUNK = 32_768
+# Faces from which normals are summed by the compiled loop once numba is loaded.
+COMPILED_MIN_FACES = 100_000
 
 
 def vertex_normals(V, F):
@@ -36,6 +39,20 @@ def vertex_normals(V, F):
     N : (n,3) float64 array
         Unit normals, or zero rows where undefined.
     """
+    if len(F) >= COMPILED_MIN_FACES and kernels.numba_loaded():
+        N, magnitude = kernels.compiled(kernels.face_normal_sums)(
+            np.ascontiguousarray(V, dtype=np.float64), np.ascontiguousarray(F, dtype=np.int64))
+    else:
+        N, magnitude = _face_normal_sums(V, F)
+    length = np.linalg.norm(N, axis=1, keepdims=True)
+    # Opposite faces around a vertex cancel; normalising the rounding residue
+    # would give a random direction, so such normals count as undefined.
+    defined = length[:, 0] > TOLERANCES.normal_cancellation * magnitude
+    return np.divide(N, length, out=np.zeros_like(N), where=defined[:, None])
+
+
+def _face_normal_sums(V, F):
+    """Per-point sums of face normals (n,3) and of their lengths (n,), in numpy."""
     P = V[F]
     face_n = np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0])  # length = 2·area: area weighting
     face_len = np.linalg.norm(face_n, axis=1)
@@ -43,12 +60,7 @@ def vertex_normals(V, F):
     # np.add.at corner by corner, bit for bit, at a fraction of its cost.
     corners = F.T.ravel()
     N = np.stack([np.bincount(corners, np.tile(face_n[:, d], 3), len(V)) for d in range(3)], axis=1).astype(float)
-    magnitude = np.bincount(corners, np.tile(face_len, 3), len(V)).astype(float)
-    length = np.linalg.norm(N, axis=1, keepdims=True)
-    # Opposite faces around a vertex cancel; normalising the rounding residue
-    # would give a random direction, so such normals count as undefined.
-    defined = length[:, 0] > TOLERANCES.normal_cancellation * magnitude
-    return np.divide(N, length, out=np.zeros_like(N), where=defined[:, None])
+    return N, np.bincount(corners, np.tile(face_len, 3), len(V)).astype(float)
 
 
 def _as_sparse_weights(W, n):
