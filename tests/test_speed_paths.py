@@ -276,3 +276,31 @@ def test_normal_and_triangle_kernels_equal_numpy(compiled):
     terms = run(kernels.triangle_terms)(V, F, float(settings.TOLERANCES.max_cotangent))
     numpy_terms = laplacian._triangle_terms(V, F)  # numba is loaded, but this mesh is below the threshold
     assert all(np.array_equal(a, b) for a, b in zip(terms, numpy_terms))
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+@pytest.mark.parametrize("mode", ["hard", "smooth"])
+def test_compiled_influence_limit_equals_numpy(compiled, mode):
+    from usd_skin_transfer.settings import TOLERANCES
+    rng = np.random.default_rng(11)
+    dense = rng.random((400, 30)) * (rng.random((400, 30)) > 0.4) - 0.03
+    dense[::9, :6] = 0.25  # exact ties, broken by column
+    dense[5] = 0.0  # an empty row
+    dense[7, :2] = 1e-9  # below the weight floor
+    W = sp.csr_matrix(dense)
+    for K in (1, 4, 8):
+        expected = influences.limit_influences(W, K, mode)
+        limit = kernels.compiled(kernels.limit_rows) if compiled else kernels.limit_rows
+        indptr, indices, data = limit(W.indptr, W.indices, W.data, K, mode == "smooth", float(TOLERANCES.weight_floor))
+        assert np.array_equal(indptr, expected.indptr) and np.array_equal(indices, expected.indices)
+        assert np.allclose(data, expected.data, rtol=0, atol=1e-14)
+
+
+def test_limit_influences_dispatches_to_the_compiled_rows(monkeypatch):
+    rng = np.random.default_rng(12)
+    W = sp.csr_matrix(rng.random((300, 20)) * (rng.random((300, 20)) > 0.5))
+    expected = influences.limit_influences(W, 4)
+    kernels.compiled(kernels.limit_rows)  # numba loaded
+    monkeypatch.setattr(influences, "COMPILED_MIN_ENTRIES", 0)
+    got = influences.limit_influences(W, 4)
+    assert np.array_equal(got.indices, expected.indices) and abs(got - expected).max() < 1e-14
