@@ -172,7 +172,10 @@ def test_replace_rows_kernel_equals_numpy(compiled):
     values = rng.random((region.sum(), columns.size)) * (rng.random((region.sum(), columns.size)) > 0.4)
     expected = smoothing._replace_rows(W, region, values, columns)
     replace = kernels.compiled(kernels.replace_rows) if compiled else kernels.replace_rows
-    indptr, indices, data = replace(W.indptr, W.indices, W.data, region, values, columns)
+    shuffled = np.random.default_rng(1).permutation(len(values))
+    stored = np.empty_like(values)
+    stored[shuffled] = values  # the kernel reads region row k from stored[shuffled[k]]
+    indptr, indices, data = replace(W.indptr, W.indices, W.data, region, stored, shuffled, columns)
     assert np.array_equal(indptr, expected.indptr) and np.array_equal(indices, expected.indices)
     assert np.array_equal(data, expected.data)
 

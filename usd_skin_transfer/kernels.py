@@ -125,14 +125,17 @@ def winding_flips(F, n):  # pragma: no cover - compiled
     return flip
 
 
-def replace_rows(indptr, indices, data, region, values, columns):  # pragma: no cover - compiled
+def replace_rows(indptr, indices, data, region, values, value_rows, columns):  # pragma: no cover - compiled
     """CSR arrays of a matrix whose ``region`` rows are replaced by dense ``values``.
 
     Parameters
     ----------
     indptr, indices, data : canonical CSR arrays of the (n,J) input
     region : (n,) bool array
-    values : (r,a) float64 array, one row per region row in ascending order
+    values : (s,a) float64 array
+    value_rows : (r,) int array
+        Row of ``values`` for each region row, in ascending order (read in
+        place: no (r,a) copy).
     columns : (a,) int array, ascending, the columns of ``values``
 
     Returns
@@ -145,8 +148,9 @@ def replace_rows(indptr, indices, data, region, values, columns):  # pragma: no 
     for row in range(n):
         count = 0
         if region[row]:
+            v = value_rows[k]
             for c in range(values.shape[1]):
-                if values[k, c] != 0.0:
+                if values[v, c] != 0.0:
                     count += 1
             k += 1
         else:
@@ -160,10 +164,11 @@ def replace_rows(indptr, indices, data, region, values, columns):  # pragma: no 
     for row in range(n):
         q = new_indptr[row]
         if region[row]:
+            v = value_rows[k]
             for c in range(values.shape[1]):
-                if values[k, c] != 0.0:
+                if values[v, c] != 0.0:
                     new_indices[q] = columns[c]
-                    new_data[q] = values[k, c]
+                    new_data[q] = values[v, c]
                     q += 1
             k += 1
         else:

@@ -219,7 +219,7 @@ def smooth(weights, F, region, steps, strength, kernel=None, adjacency_matrix=No
     kernel(dense, order, indptr, indices, int(steps), float(strength))
     if kernels.numba_loaded():  # one pass instead of a dozen over every entry
         arrays = kernels.compiled(kernels.replace_rows)(
-            weights.indptr, weights.indices, weights.data, region, dense[order], active.astype(weights.indices.dtype)
+            weights.indptr, weights.indices, weights.data, region, dense, order, active.astype(weights.indices.dtype)
         )
         return sp.csr_matrix(arrays[::-1], shape=weights.shape)
     return _replace_rows(weights, region, dense[order], active)
