@@ -180,7 +180,9 @@ def test_replace_rows_kernel_equals_numpy(compiled):
     assert np.array_equal(data, expected.data)
 
 
-def test_dense_block_equals_sliced_toarray():
+@pytest.mark.parametrize("compiled", [True, False])
+def test_dense_block_equals_sliced_toarray(compiled, monkeypatch):
+    monkeypatch.setattr(kernels, "numba_loaded", lambda: compiled)
     W = sp.random(400, 30, density=0.1, format="csr", random_state=4)
     rows = np.flatnonzero(np.random.default_rng(2).random(400) < 0.3)
     dense, active = smoothing._dense_block(W, rows)

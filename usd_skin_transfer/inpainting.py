@@ -187,7 +187,7 @@ def inpaint(Q, known_weights, unknown, solver="auto", timings=None):
     known_only = sp.diags((~unknown).astype(np.float64)) @ known_weights
     regions = _region_positions(Q_u[:, unknown_idx]) if unknown_idx.size else []
     clock.lap("laplacian")
-    rows, cols, vals = [], [], []
+    blocks, placed = [], []
     for positions in regions:
         Q_r = Q_u[positions]
         rhs = -(Q_r @ known_only).tocsc()
@@ -197,18 +197,21 @@ def inpaint(Q, known_weights, unknown, solver="auto", timings=None):
         if active.size:
             solve = factorize(Q_r[:, unknown_idx[positions]], solver)
             clock.lap("factorization")
-            X = solve(rhs[:, active])
-            r, c = np.nonzero(np.abs(X) > 0)
-            rows.append(positions[r])
-            cols.append(active[c])
-            vals.append(X[r, c])
+            block = sp.csr_matrix(solve(rhs[:, active]))  # exact zeros dropped
+            blocks.append(sp.csr_matrix((block.data, active[block.indices], block.indptr),
+                                        shape=(positions.size, n_joints)))
+            placed.append(positions)
         clock.lap("solve")
-    if not rows:
-        return sp.csr_matrix((unknown_idx.size, n_joints))
-    return sp.csr_matrix(
-        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-        shape=(unknown_idx.size, n_joints),
-    )
+    X = sp.csr_matrix((unknown_idx.size, n_joints))
+    if blocks:  # every row is in one region: rows of the stacked blocks, back in position order
+        solved = np.zeros(unknown_idx.size, dtype=bool)
+        order = np.concatenate(placed)
+        solved[order] = True
+        stacked = sp.vstack(blocks + [sp.csr_matrix((np.count_nonzero(~solved), n_joints))], format="csr")
+        where = np.empty(unknown_idx.size, dtype=np.int64)
+        where[np.concatenate([order, np.flatnonzero(~solved)])] = np.arange(unknown_idx.size)
+        X = stacked[where]
+    return X
 
 
 class _Clock:

@@ -322,3 +322,13 @@ def limit_rows(indptr, indices, data, max_influences, smooth, floor):  # pragma:
         q = end
         new_indptr[row + 1] = q
     return new_indptr, new_indices[:q], new_data[:q]
+
+
+def gather_rows(indptr, indices, data, rows, slot, width):  # pragma: no cover - compiled
+    """Dense (r, width) block of CSR ``rows``; column j of the input goes to ``slot[j]``."""
+    dense = np.zeros((rows.size, width))
+    for i in range(rows.size):
+        row = rows[i]
+        for p in range(indptr[row], indptr[row + 1]):
+            dense[i, slot[indices[p]]] += data[p]
+    return dense

@@ -240,6 +240,9 @@ def _dense_block(W, rows):
     used[cols] = True
     active = np.flatnonzero(used)
     slot = np.cumsum(used) - 1
+    if kernels.numba_loaded():  # a row-by-row fill instead of a scattered one
+        gather = kernels.compiled(kernels.gather_rows)
+        return gather(W.indptr, W.indices, W.data, rows, slot, active.size), active
     dense = np.zeros((rows.size, active.size))
     dense[np.repeat(np.arange(rows.size), ends - starts), slot[cols]] = W.data[entries]
     return dense, active
