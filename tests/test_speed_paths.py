@@ -230,7 +230,10 @@ def test_smoothing_region_equals_full_dijkstra():
 
 
 @pytest.mark.parametrize("seed", range(4))
-def test_vertex_components_equal_unique_relabel(seed):
+@pytest.mark.parametrize("compiled", [True, False])
+def test_vertex_components_equal_unique_relabel(seed, compiled, monkeypatch):
+    monkeypatch.setattr(kernels, "numba_loaded", lambda: compiled)
+    monkeypatch.setattr(cleanup, "_COMPILED_MIN_FACES", 0 if compiled else 10**9)
     F = scrambled_faces(seed)
     n = int(F.max()) + 3  # trailing points in no face
     _, labels = sp.csgraph.connected_components(
@@ -309,3 +312,22 @@ def test_limit_influences_dispatches_to_the_compiled_rows(monkeypatch):
     monkeypatch.setattr(influences, "COMPILED_MIN_ENTRIES", 0)
     got = influences.limit_influences(W, 4)
     assert np.array_equal(got.indices, expected.indices) and abs(got - expected).max() < 1e-14
+
+
+def test_compiled_weight_blend_equals_the_sparse_product(monkeypatch):
+    from usd_skin_transfer import matching
+    Vb, Fb, Wb, Vg, _ = body_and_garment()
+    Fb = np.vstack([Fb, [[0, 0, 1]]])  # a repeated corner: its coordinates are merged
+    body = matching.BodySurface(Vb, Fb, Wb)
+    _, face, point = body.closest_points(Vg)
+    face[:3] = len(Fb) - 1
+    bary = body.barycentric(face, point)
+    expected, normals = body.interpolate(face, bary)
+    monkeypatch.setattr(kernels, "numba_loaded", lambda: True)
+    monkeypatch.setattr(matching, "COMPILED_MIN_FACES", 0)
+    got, got_normals = body.interpolate(face, bary)
+    expected.sort_indices()
+    assert np.array_equal(got.indptr, expected.indptr) and np.array_equal(got.indices, expected.indices)
+    assert np.array_equal(got.data, expected.data) and np.array_equal(got_normals, normals)
+    python = kernels.blend_rows(body.F[face], bary, body.W.indptr, body.W.indices, body.W.data, body.W.shape[1])
+    assert all(np.array_equal(a, b) for a, b in zip(python, (got.indptr, got.indices, got.data)))

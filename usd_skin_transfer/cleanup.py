@@ -225,6 +225,9 @@ def vertex_components(F, n):
     count : int
         Number of pieces (ids 0..count-1).
     """
+    if len(F) >= _COMPILED_MIN_FACES or (len(F) and kernels.numba_loaded()):
+        labels, count = kernels.compiled(kernels.vertex_pieces)(np.ascontiguousarray(F, dtype=np.int64), n)
+        return labels, int(count)
     referenced = np.zeros(n, dtype=bool)
     referenced[F.ravel()] = True
     i = np.concatenate([F[:, 0], F[:, 1]])

@@ -332,3 +332,110 @@ def gather_rows(indptr, indices, data, rows, slot, width):  # pragma: no cover -
         for p in range(indptr[row], indptr[row + 1]):
             dense[i, slot[indices[p]]] += data[p]
     return dense
+
+
+def vertex_pieces(F, n):  # pragma: no cover - compiled
+    """Vertex-connected pieces by union-find, numbered by their lowest point.
+
+    Returns
+    -------
+    labels : (n,) int64 array, -1 for points in no face
+    count : int
+    """
+    parent = np.arange(n)
+    referenced = np.zeros(n, dtype=np.bool_)
+    for f in range(F.shape[0]):
+        for k in range(3):
+            referenced[F[f, k]] = True
+        for k in range(2):
+            a, b = F[f, k], F[f, k + 1]
+            while parent[a] != a:
+                parent[a] = parent[parent[a]]
+                a = parent[a]
+            while parent[b] != b:
+                parent[b] = parent[parent[b]]
+                b = parent[b]
+            if a != b:
+                parent[max(a, b)] = min(a, b)
+    labels = np.full(n, -1, dtype=np.int64)
+    ids = np.full(n, -1, dtype=np.int64)
+    count = 0
+    for v in range(n):
+        if referenced[v]:
+            root = v
+            while parent[root] != root:
+                root = parent[root]
+            if ids[root] < 0:
+                ids[root] = count
+                count += 1
+            labels[v] = ids[root]
+    return labels, count
+
+
+def blend_rows(corners, bary, indptr, indices, data, n_columns):  # pragma: no cover - compiled
+    """CSR arrays of ``pick @ W``: each row the ``bary``-weighted sum of three CSR rows.
+
+    The same products and sums, in the same order, as scipy's product of the
+    canonical (q,nb) barycentric matrix with ``W``: corners by ascending point,
+    repeated corners merged first. Columns come out sorted.
+
+    Parameters
+    ----------
+    corners : (q,3) int64 array, body points of each query's triangle
+    bary : (q,3) float64 array
+    indptr, indices, data : canonical CSR arrays of the (nb,J) body weights
+    n_columns : int, J
+    """
+    q = corners.shape[0]
+    widest = 0
+    for v in range(indptr.size - 1):
+        widest = max(widest, indptr[v + 1] - indptr[v])
+    out_indptr = np.zeros(q + 1, dtype=np.int64)
+    out_indices = np.empty(q * 3 * widest, dtype=indices.dtype)
+    out_data = np.empty(q * 3 * widest)
+    acc = np.zeros(n_columns)
+    seen = np.full(n_columns, -1, dtype=np.int64)
+    touched = np.empty(3 * widest, dtype=np.int64)
+    points = np.empty(3, dtype=np.int64)
+    weights = np.empty(3)
+    nnz = 0
+    for row in range(q):
+        used = 0
+        for k in range(3):  # insertion by point; a repeated point adds its coordinate
+            v, b = corners[row, k], bary[row, k]
+            slot = used
+            for s in range(used):
+                if points[s] == v:
+                    slot = -1
+                    weights[s] += b
+                    break
+            if slot < 0:
+                continue
+            while slot > 0 and points[slot - 1] > v:
+                points[slot], weights[slot] = points[slot - 1], weights[slot - 1]
+                slot -= 1
+            points[slot], weights[slot] = v, b
+            used += 1
+        count = 0
+        for s in range(used):
+            v, b = points[s], weights[s]
+            for p in range(indptr[v], indptr[v + 1]):
+                j = indices[p]
+                if seen[j] != row:
+                    seen[j] = row
+                    acc[j] = 0.0
+                    touched[count] = j
+                    count += 1
+                acc[j] += b * data[p]
+        for a in range(1, count):
+            b = a
+            while b > 0 and touched[b - 1] > touched[b]:
+                touched[b - 1], touched[b] = touched[b], touched[b - 1]
+                b -= 1
+        for a in range(count):
+            j = touched[a]
+            if acc[j] != 0.0:
+                out_indices[nnz], out_data[nnz] = j, acc[j]
+                nnz += 1
+        out_indptr[row + 1] = nnz
+    return out_indptr, out_indices[:nnz], out_data[:nnz]

@@ -22,7 +22,8 @@ log = logging.getLogger(__name__)
 # the GIL but balances each call statically, so far-off queries leave a core
 # idle; many smaller calls on a pool keep both busy (1M queries: 3.1 -> 2.2 s).
 QUERY_CHUNK = 32_768
-# Faces from which normals are summed by the compiled loop once numba is loaded.
+# Faces (and queries) from which normals are summed and body weights blended by
+# the compiled loops once numba is loaded.
 COMPILED_MIN_FACES = 100_000
 
 
@@ -61,6 +62,12 @@ def _face_normal_sums(V, F):
     corners = F.T.ravel()
     N = np.stack([np.bincount(corners, np.tile(face_n[:, d], 3), len(V)) for d in range(3)], axis=1).astype(float)
     return N, np.bincount(corners, np.tile(face_len, 3), len(V)).astype(float)
+
+
+def _canonical_copy(W):
+    W = W.copy()
+    W.sum_duplicates()
+    return W
 
 
 def _as_sparse_weights(W, n):
@@ -168,10 +175,14 @@ class BodySurface:
         """
         q = len(face)
         T = self.F[face]
-        pick = sp.csr_matrix(
-            (bary.ravel(), (np.repeat(np.arange(q), 3), T.ravel())), shape=(q, len(self.V))
-        )
-        weights = (pick @ self.W).tocsr()
+        if q >= COMPILED_MIN_FACES and kernels.numba_loaded():  # one pass, no (q,nb) matrix
+            W = self.W if self.W.has_canonical_format else _canonical_copy(self.W)
+            arrays = kernels.compiled(kernels.blend_rows)(
+                T, np.ascontiguousarray(bary, dtype=np.float64), W.indptr, W.indices, W.data, W.shape[1])
+            weights = sp.csr_matrix(arrays[::-1], shape=(q, W.shape[1]))
+        else:
+            pick = sp.csr_matrix((bary.ravel(), (np.repeat(np.arange(q), 3), T.ravel())), shape=(q, len(self.V)))
+            weights = (pick @ self.W).tocsr()
         normals = np.einsum("qk,qkd->qd", bary, self.N[T])
         length = np.linalg.norm(normals, axis=1, keepdims=True)
         normals = np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
