@@ -331,3 +331,17 @@ def test_compiled_weight_blend_equals_the_sparse_product(monkeypatch):
     assert np.array_equal(got.data, expected.data) and np.array_equal(got_normals, normals)
     python = kernels.blend_rows(body.F[face], bary, body.W.indptr, body.W.indices, body.W.data, body.W.shape[1])
     assert all(np.array_equal(a, b) for a, b in zip(python, (got.indptr, got.indices, got.data)))
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_compiled_laplacian_equals_the_sparse_sums(compiled, monkeypatch):
+    V, F = grid_tube(30, 20, 1.0, 2.0, flare=0.5)
+    F = np.vstack([F, F[:3, ::-1], [[0, 1, 0]]]).astype(np.int64)  # flipped duplicates and a collapsed face
+    V = np.vstack([V, [[9.0, 9.0, 9.0]]])  # a point in no face
+    cot = laplacian._triangle_terms(V, F)[0]
+    expected = laplacian._laplacian(F, cot, len(V))
+    run = kernels.compiled if compiled else (lambda kernel: kernel)
+    indptr, indices, data = run(kernels.cotangent_laplacian)(F, cot, len(V))
+    got = sp.csr_matrix((data, indices, indptr), shape=expected.shape)
+    assert np.array_equal(got.indptr, expected.indptr) and np.array_equal(got.indices, expected.indices)
+    assert np.allclose(got.data, expected.data, rtol=1e-14, atol=1e-14)

@@ -439,3 +439,80 @@ def blend_rows(corners, bary, indptr, indices, data, n_columns):  # pragma: no c
                 nnz += 1
         out_indptr[row + 1] = nnz
     return out_indptr, out_indices[:nnz], out_data[:nnz]
+
+
+def cotangent_laplacian(F, cot, n):  # pragma: no cover - compiled
+    """CSR arrays of ``laplacian._laplacian``: S = ½(C + Cᵀ) by edges, L = S − diag(S·1).
+
+    Entries are bucketed by row and merged by column in one pass; the numpy
+    form sums each row pairwise, this one in column order (agrees to rounding).
+
+    Parameters
+    ----------
+    F : (m,3) int64 array
+    cot : (3,m) float64 array, corner i is opposite the edge (i+1, i+2)
+    n : int
+
+    Returns
+    -------
+    indptr, indices (int32), data : canonical CSR arrays, exact zeros dropped
+    """
+    m = F.shape[0]
+    count = np.zeros(n + 1, dtype=np.int64)
+    for f in range(m):
+        for i in range(3):
+            count[F[f, (i + 1) % 3] + 1] += 1
+            count[F[f, (i + 2) % 3] + 1] += 1
+    for v in range(n):
+        count[v + 1] += count[v]
+    fill = count[:-1].copy()
+    cols = np.empty(6 * m, dtype=np.int64)
+    vals = np.empty(6 * m)
+    for f in range(m):
+        for i in range(3):
+            a, b, half = F[f, (i + 1) % 3], F[f, (i + 2) % 3], 0.5 * cot[i, f]
+            cols[fill[a]], vals[fill[a]] = b, half
+            fill[a] += 1
+            cols[fill[b]], vals[fill[b]] = a, half
+            fill[b] += 1
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    indices = np.empty(6 * m + n, dtype=np.int32)
+    data = np.empty(6 * m + n)
+    q = 0
+    for row in range(n):
+        lo, hi = count[row], count[row + 1]
+        for a in range(lo + 1, hi):  # insertion sort of the row by column
+            b = a
+            while b > lo and cols[b - 1] > cols[b]:
+                cols[b - 1], cols[b] = cols[b], cols[b - 1]
+                vals[b - 1], vals[b] = vals[b], vals[b - 1]
+                b -= 1
+        start, total, diagonal = q, 0.0, -1
+        p = lo
+        while p < hi:
+            c, v = cols[p], vals[p]
+            p += 1
+            while p < hi and cols[p] == c:
+                v += vals[p]
+                p += 1
+            if c > row and diagonal < 0:  # the diagonal goes before the first column past it
+                diagonal = q
+                indices[q], data[q] = row, 0.0
+                q += 1
+            if c == row:
+                diagonal = q
+            if v != 0.0 or c == row:
+                indices[q], data[q] = c, v
+                total += v
+                q += 1
+        if diagonal < 0:
+            diagonal = q
+            indices[q], data[q] = row, 0.0
+            q += 1
+        data[diagonal] -= total
+        if data[diagonal] == 0.0:  # an isolated point: no entry, as the numpy form
+            for r in range(diagonal, q - 1):
+                indices[r], data[r] = indices[r + 1], data[r + 1]
+            q -= 1
+        indptr[row + 1] = q
+    return indptr, indices[:q], data[:q]

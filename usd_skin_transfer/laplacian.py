@@ -89,6 +89,9 @@ def cotangent_laplacian(V, F):
 
 def _laplacian(F, cot, n):
     """L from the (3,m) corner cotangents; corner i is opposite the edge (i+1, i+2)."""
+    if len(F) >= COMPILED_MIN_FACES and kernels.numba_loaded():
+        arrays = kernels.compiled(kernels.cotangent_laplacian)(np.ascontiguousarray(F, dtype=np.int64), cot, n)
+        return sp.csr_matrix(arrays[::-1], shape=(n, n))
     rows = np.concatenate([F[:, (i + 1) % 3] for i in range(3)])
     cols = np.concatenate([F[:, (i + 2) % 3] for i in range(3)])
     vals = 0.5 * cot.ravel()
