@@ -7,8 +7,9 @@ saved once to a temporary file, so that
 * both see the same machine state (this machine is noisy: compare ratios), and
 * the child's peak RSS (``ru_maxrss``) is the peak of that variant alone.
 
-Each child first runs its variant on a tiny case (numba compilation, library
-start-up) unless ``--cold`` is given, then times one call.  Peak RSS includes the
+Each child first runs its variant on a tiny case (library start-up; for ours
+also numba and its cached loops) unless ``--cold`` is given, then times one
+call; the warm-up time is printed too.  Peak RSS includes the
 interpreter, the libraries and the loaded case, the same for both variants.
 
 Usage::
@@ -63,8 +64,15 @@ def child(variant, case_path, warmup, save_path):
     dict
         ``seconds``, ``peak_mib``, ``timings`` and ``matched`` (packed bits).
     """
+    started = time.perf_counter()
     if warmup:
+        if variant == "ours":
+            # Large garments run compiled loops; loading numba and their cached
+            # machine code is a once-per-process cost (about 0.5-1 s), paid here
+            # as a pipeline pays it on its first large garment.
+            import numba  # noqa: F401
         _run(variant, *synthetic.make_case(WARMUP_SIZE, n_body=5_000))
+    warmup_seconds = time.perf_counter() - started
     with np.load(case_path) as data:
         case = [data[k] for k in ("V_body", "F_body", "W_body", "V_garment", "F_garment")]
     started = time.perf_counter()
@@ -73,7 +81,7 @@ def child(variant, case_path, warmup, save_path):
     peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     if save_path:
         np.save(save_path, W.astype(np.float32))
-    return {"seconds": seconds, "peak_mib": peak_mib, "timings": timings,
+    return {"seconds": seconds, "peak_mib": peak_mib, "timings": timings, "warmup_seconds": warmup_seconds,
             "matched": np.packbits(matched), "n": len(matched)}
 
 
@@ -144,6 +152,10 @@ def report(results):
               f"| {t['plain'] / t['ours']:.1f}x | {m['ours']:.0f} | {m['plain']:.0f} "
               f"| {100 * res['mask_agreement']:.2f} % | {diff} "
               f"| {verdict(n, t['ours'], t['plain'], m['ours'], m['plain'])} |")
+    for n, res in results.items():
+        warm = {v: statistics.median(r["warmup_seconds"] for r in res["runs"][v]) for v in VARIANTS}
+        print(f"\n{n:,d}: one-off warm-up in each child, not timed above (imports, a 2k-vertex run"
+              f"; ours also loads numba): ours {warm['ours']:.2f} s, plain {warm['plain']:.2f} s")
     print("\nStages of ours (median s; result.timings):")
     keys = list(STAGES)
     for res in results.values():
