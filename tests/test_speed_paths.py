@@ -345,3 +345,17 @@ def test_compiled_laplacian_equals_the_sparse_sums(compiled, monkeypatch):
     got = sp.csr_matrix((data, indices, indptr), shape=expected.shape)
     assert np.array_equal(got.indptr, expected.indptr) and np.array_equal(got.indices, expected.indices)
     assert np.allclose(got.data, expected.data, rtol=1e-14, atol=1e-14)
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_compiled_voronoi_mass_equals_numpy(compiled, monkeypatch):
+    V, F = grid_tube(30, 20, 1.0, 2.0, flare=0.5)
+    V = V + np.random.default_rng(3).normal(scale=0.02, size=V.shape)  # obtuse corners too
+    F = np.vstack([F, [[0, 1, 0]]]).astype(np.int64)
+    terms = laplacian._triangle_terms(V, F)
+    expected = laplacian._voronoi(F, *terms, len(V) + 1)
+    monkeypatch.setattr(kernels, "numba_loaded", lambda: True)
+    monkeypatch.setattr(laplacian, "COMPILED_MIN_FACES", 0)
+    if not compiled:
+        monkeypatch.setattr(kernels, "compiled", lambda kernel: kernel)
+    assert np.array_equal(laplacian._voronoi(F, *terms, len(V) + 1), expected)

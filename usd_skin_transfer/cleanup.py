@@ -112,9 +112,11 @@ def solve_faces(F, rep):
     -------
     F_welded : (k,3) int64 array
     """
-    Fw = rep[np.asarray(F, dtype=np.int64)]
+    F = np.asarray(F, dtype=np.int64)
+    identity = rep.size == 0 or (rep[-1] == rep.size - 1 and np.array_equal(rep, np.arange(rep.size)))
+    Fw = F if identity else rep[F]  # nothing welded: the common case, no gather
     keep = (Fw[:, 0] != Fw[:, 1]) & (Fw[:, 1] != Fw[:, 2]) & (Fw[:, 0] != Fw[:, 2])
-    return Fw[keep]
+    return Fw if keep.all() else Fw[keep]  # callers never write to it
 
 
 def oriented_faces(F):

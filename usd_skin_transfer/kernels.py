@@ -516,3 +516,24 @@ def cotangent_laplacian(F, cot, n):  # pragma: no cover - compiled
             q -= 1
         indptr[row + 1] = q
     return indptr, indices[:q], data[:q]
+
+
+def corner_mass_sums(F, cot, double_area, sq, n):  # pragma: no cover - compiled
+    """Per-point sums of mixed-Voronoi corner areas, in ``np.bincount(F.ravel())`` order.
+
+    Returns
+    -------
+    mass : (n,) float64 array, before the floor of ``laplacian._voronoi``
+    """
+    mass = np.zeros(n)
+    for f in range(F.shape[0]):
+        area = 0.5 * double_area[f]
+        obtuse = cot[0, f] < 0 or cot[1, f] < 0 or cot[2, f] < 0
+        for i in range(3):
+            if obtuse:
+                value = area / 2.0 if cot[i, f] < 0 else area / 4.0
+            else:
+                j, k = (i + 2) % 3, (i + 1) % 3
+                value = (sq[j, f] * cot[j, f] + sq[k, f] * cot[k, f]) / 8.0
+            mass[F[f, i]] += value
+    return mass

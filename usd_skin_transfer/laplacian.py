@@ -118,6 +118,10 @@ def voronoi_mass(V, F):
 
 def _voronoi(F, cot, double_area, sq, n):
     """Mass from the (3,m) cotangents, (m,) double areas and (3,m) squared edges."""
+    if len(F) >= COMPILED_MIN_FACES and kernels.numba_loaded():
+        mass = kernels.compiled(kernels.corner_mass_sums)(np.ascontiguousarray(F, dtype=np.int64), cot,
+                                                          double_area, sq, n)
+        return _floored(mass)
     area = 0.5 * double_area
     # Voronoi area of corner i: edges ij and ik weighted by the opposite cotangents.
     voronoi = np.stack([(sq[(i + 2) % 3] * cot[(i + 2) % 3] + sq[(i + 1) % 3] * cot[(i + 1) % 3]) / 8.0
@@ -125,7 +129,10 @@ def _voronoi(F, cot, double_area, sq, n):
     obtuse = (cot < 0).T
     per_corner = np.where(obtuse.any(axis=1)[:, None], np.where(obtuse, area[:, None] / 2.0, area[:, None] / 4.0),
                           voronoi)
-    mass = np.bincount(F.ravel(), weights=per_corner.ravel(), minlength=n)
+    return _floored(np.bincount(F.ravel(), weights=per_corner.ravel(), minlength=n))
+
+
+def _floored(mass):
     positive = mass[mass > 0]
     floor = TOLERANCES.mass_floor * (positive.mean() if positive.size else 1.0)
     return np.maximum(mass, floor)
