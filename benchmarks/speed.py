@@ -8,7 +8,7 @@ saved once to a temporary file, so that
 * the child's peak RSS (``ru_maxrss``) is the peak of that variant alone.
 
 Each child first runs its variant on a tiny case (library start-up; for ours
-also numba and its cached loops) unless ``--cold`` is given, then times one
+at sizes that use them, also numba and its cached loops) unless ``--cold`` is given, then times one
 call; the warm-up time is printed too.  Peak RSS includes the
 interpreter, the libraries and the loaded case, the same for both variants.
 
@@ -43,6 +43,9 @@ TARGET_RATIO = {50_000: 3.0, 200_000: 4.0, 1_000_000: 6.0}
 TARGET_SECONDS = {1_000_000: 10.0}
 STAGES = ("closest_point", "laplacian", "factorization", "solve", "smoothing", "influences")
 WARMUP_SIZE = 2_000
+#: Garment size from which ours loads numba itself (orientation, smoothing);
+#: its children load it in the warm-up, the others never load it.
+NUMBA_WARM_SIZE = 200_000
 
 
 def _run(variant, V_body, F_body, W_body, V_garment, F_garment):
@@ -64,17 +67,17 @@ def child(variant, case_path, warmup, save_path):
     dict
         ``seconds``, ``peak_mib``, ``timings`` and ``matched`` (packed bits).
     """
+    with np.load(case_path) as data:
+        case = [data[k] for k in ("V_body", "F_body", "W_body", "V_garment", "F_garment")]
     started = time.perf_counter()
     if warmup:
-        if variant == "ours":
-            # Large garments run compiled loops; loading numba and their cached
+        if variant == "ours" and len(case[3]) >= NUMBA_WARM_SIZE:
+            # Garments this large run compiled loops; loading numba and their cached
             # machine code is a once-per-process cost (about 0.5-1 s), paid here
             # as a pipeline pays it on its first large garment.
             import numba  # noqa: F401
         _run(variant, *synthetic.make_case(WARMUP_SIZE, n_body=5_000))
     warmup_seconds = time.perf_counter() - started
-    with np.load(case_path) as data:
-        case = [data[k] for k in ("V_body", "F_body", "W_body", "V_garment", "F_garment")]
     started = time.perf_counter()
     W, matched, timings = _run(variant, *case)
     seconds = time.perf_counter() - started
@@ -82,6 +85,7 @@ def child(variant, case_path, warmup, save_path):
     if save_path:
         np.save(save_path, W.astype(np.float32))
     return {"seconds": seconds, "peak_mib": peak_mib, "timings": timings, "warmup_seconds": warmup_seconds,
+            "numba": "numba" in sys.modules,
             "matched": np.packbits(matched), "n": len(matched)}
 
 
@@ -154,8 +158,9 @@ def report(results):
               f"| {verdict(n, t['ours'], t['plain'], m['ours'], m['plain'])} |")
     for n, res in results.items():
         warm = {v: statistics.median(r["warmup_seconds"] for r in res["runs"][v]) for v in VARIANTS}
-        print(f"\n{n:,d}: one-off warm-up in each child, not timed above (imports, a 2k-vertex run"
-              f"; ours also loads numba): ours {warm['ours']:.2f} s, plain {warm['plain']:.2f} s")
+        numba = "loads numba" if all(r["numba"] for r in res["runs"]["ours"]) else "never loads numba"
+        print(f"\n{n:,d}: one-off warm-up in each child, not timed above (imports, a 2k-vertex run): "
+              f"ours {warm['ours']:.2f} s, plain {warm['plain']:.2f} s; ours {numba}")
     print("\nStages of ours (median s; result.timings):")
     keys = list(STAGES)
     for res in results.values():
