@@ -119,7 +119,7 @@ def test_influence_limit_against_per_row_loop(mode):
             kept[order[:3]] = w[order[:3]]
         else:
             kept[order[:3]] = w[order[:3]] - w[order[3]]
-        kept[kept < 1e-6] = 0
+        kept[kept < influences.TOLERANCES.weight_floor] = 0
         kept = kept / kept.sum()
         assert np.allclose(got, kept, atol=1e-12)
     assert np.all((out > 0).sum(axis=1) <= 3)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from meshes import body_and_garment, body_weights, grid_tube, rotation
-from usd_skin_transfer import TransferSettings, transfer_weights
+from usd_skin_transfer import TOLERANCES, TransferSettings, transfer_weights
 from usd_skin_transfer.errors import InputError, SkinTransferError
 from usd_skin_transfer.matching import BodySurface
 
@@ -29,6 +29,8 @@ def test_tight_garment_copies_closest_point_weights():
     T = Fb[face]
     bary = igl.barycentric_coordinates(point, Vb[T[:, 0]], Vb[T[:, 1]], Vb[T[:, 2]])
     expected = np.einsum("qk,qkj->qj", bary, Wb[T])
+    expected[expected < TOLERANCES.weight_floor] = 0.0  # engine-ready: influences under 1 % are dropped
+    expected /= expected.sum(axis=1, keepdims=True)
     assert np.allclose(result.weights, expected, atol=1e-9)
 
 
@@ -116,6 +118,17 @@ def test_hair_far_from_the_scalp_anchors_on_the_nearest_body_rim():
     assert result.islands[0].policy == "nearest-body"
     assert result.fallback.any() and result.inpainted.any()
     assert_valid(result, len(Vh))
+
+
+def test_piece_far_beyond_D_is_bound_rigidly_to_its_closest_approach():
+    Vb, Fb, Wb, _, _ = body_and_garment()
+    Vt, Ft = grid_tube(20, 6, 0.6, 0.2, y0=0.4)  # a hoop 45 cm off the body: more than 2 D
+    result = transfer_weights(Vb, Fb, Wb, Vt, Ft)
+    piece = result.islands[0]
+    assert piece.policy == "detached" and piece.gap > 2 * result.max_distance
+    W = result.weights.toarray() if hasattr(result.weights, "toarray") else np.asarray(result.weights)
+    assert np.allclose(W, W[:1], atol=1e-12)  # one row everywhere: it moves rigidly, never stretches
+    assert_valid(result, len(Vt))
 
 
 @pytest.mark.parametrize("policy, expected", [("closest-point", "closest-point"), ("relax", "nearest-body"),

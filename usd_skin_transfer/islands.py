@@ -12,6 +12,10 @@ inpainted from them like any other region, so it stays smooth.
   panel, a trouser leg over a body without legs).
 * ``nearest-body``: the piece's rim closest to the body takes the body's weights
   there, however far (hair standing off the scalp).
+* ``detached``: a piece farther than ``TOLERANCES.detached_gap`` × D from both
+  takes, on every vertex, the body's weights at its closest approach: nothing
+  lies beneath it, and rim anchors on separate limbs (trousers over a body
+  without legs, between its hands) would stretch it across the gap.
 * ``closest-point``: every vertex of the piece copies the body (last resort).
 
 :func:`anchor_unmatched_pieces` applies them: pieces with matches (or relax-angle
@@ -22,11 +26,14 @@ of those weighted parts and the body, and solved.
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .settings import TOLERANCES
+
 POLICY_MATCHED = "matched"
 POLICY_RELAX_ANGLE = "relax-angle"
 POLICY_NEAREST_PART = "nearest-part"
 POLICY_NEAREST_BODY = "nearest-body"
 POLICY_CLOSEST_POINT = "closest-point"
+POLICY_DETACHED = "detached"
 
 
 def relax_angle_anchors(piece, within_distance, masked):
@@ -69,7 +76,7 @@ def nearest_body_anchors(piece, sq_dist, max_distance):
     return piece[dist <= gap + max_distance], gap
 
 
-def choose_fallback(policy, part_gap, body_gap):
+def choose_fallback(policy, part_gap, body_gap, max_distance):
     """Pick the fallback for a piece that relax-angle could not anchor.
 
     Parameters
@@ -78,6 +85,8 @@ def choose_fallback(policy, part_gap, body_gap):
         Settings' ``island_policy``.
     part_gap, body_gap : float
         Closest approach to the weighted garment and to the body.
+    max_distance : float
+        D.
 
     Returns
     -------
@@ -91,7 +100,9 @@ def choose_fallback(policy, part_gap, body_gap):
     if policy == "nearest-part":
         return POLICY_NEAREST_PART if np.isfinite(part_gap) else POLICY_NEAREST_BODY
     # auto: attach to whichever is closer, the rest of the garment or the body.
-    return POLICY_NEAREST_PART if part_gap <= body_gap else POLICY_NEAREST_BODY
+    if part_gap <= body_gap:
+        return POLICY_NEAREST_PART
+    return POLICY_DETACHED if body_gap > TOLERANCES.detached_gap * max_distance else POLICY_NEAREST_BODY
 
 
 def anchor_unmatched_pieces(state):
@@ -143,8 +154,11 @@ def _anchor_orphans(state, policy, pieces, orphan):
         at += piece.size
         part_gap = float(d.min())
         body_anchors, body_gap = nearest_body_anchors(piece, state.m["sq_dist"], state.D)
-        name = choose_fallback(policy, part_gap, body_gap)
-        if name == POLICY_NEAREST_PART:
+        name = choose_fallback(policy, part_gap, body_gap, state.D)
+        if name == POLICY_DETACHED:
+            closest = piece[np.argmin(state.m["sq_dist"][piece])]
+            state.anchor(piece, state.m["weights"][np.full(piece.size, closest)], name, c, body_gap)
+        elif name == POLICY_NEAREST_PART:
             near = d <= part_gap + state.D
             state.anchor(piece[near], state.W[weighted[src[near]]], name, c, part_gap)
         elif name == POLICY_CLOSEST_POINT:

@@ -32,11 +32,14 @@ class Tolerances:
     #: Cotangents are clamped to ±this so slivers cannot blow up L.
     max_cotangent: float = 1e5
     #: Weights below this are dropped before renormalising.
-    weight_floor: float = 1e-6
+    weight_floor: float = 0.01
     #: A vertex normal shorter than this fraction of its faces' summed normals is undefined.
     normal_cancellation: float = 1e-6
     #: |row sum − 1| allowed in a written binding.
     weight_sum: float = 1e-4
+    #: A piece with no match whose closest approach to the body exceeds this
+    #: many D has nothing beneath it: it is bound rigidly (``detached``).
+    detached_gap: float = 2.0
 
 
 TOLERANCES = Tolerances()
