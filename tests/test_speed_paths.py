@@ -359,3 +359,27 @@ def test_compiled_voronoi_mass_equals_numpy(compiled, monkeypatch):
     if not compiled:
         monkeypatch.setattr(kernels, "compiled", lambda kernel: kernel)
     assert np.array_equal(laplacian._voronoi(F, *terms, len(V) + 1), expected)
+
+
+def test_compiled_barycentric_equals_igl(monkeypatch):
+    from usd_skin_transfer import matching
+    Vb, Fb, Wb, Vg, _ = body_and_garment()
+    Fb = np.vstack([Fb, [[0, 0, 1]]])  # a degenerate triangle: its first corner
+    body = matching.BodySurface(Vb, Fb, Wb)
+    _, face, point = body.closest_points(Vg)
+    face[:4] = len(Fb) - 1
+    expected = body.barycentric(face, point)
+    monkeypatch.setattr(kernels, "numba_loaded", lambda: True)
+    monkeypatch.setattr(matching, "COMPILED_MIN_FACES", 0)
+    got = body.barycentric(face, point)
+    assert np.allclose(got, expected, rtol=0, atol=1e-12)
+    python = kernels.clipped_barycentric(np.ascontiguousarray(point), body.V, body.F[face])
+    assert np.allclose(python, got, rtol=0, atol=1e-15)
+
+
+def test_compiled_lower_triangle_equals_the_mask():
+    A = sp.random(300, 300, density=0.05, format="csr", random_state=8)
+    rows, cols, vals = kernels.compiled(kernels.lower_triangle)(A.indptr, A.indices, A.data)
+    lower = sp.tril(A).tocsr()
+    got = sp.csr_matrix((vals, (rows, cols)), shape=A.shape)
+    assert abs(got - lower).max() == 0 and got.nnz == lower.nnz

@@ -134,9 +134,14 @@ def oriented_faces(F):
     F_oriented : (m,3) int64 array
     """
     F = np.ascontiguousarray(F, dtype=np.int64)
-    if len(F) == 0 or _consistently_wound(F):
+    if len(F) == 0:
         return F
-    flip = _compiled_flips(F) if len(F) >= _COMPILED_MIN_FACES or kernels.numba_loaded() else _winding_flips(F)[0]
+    compiled = len(F) >= _COMPILED_MIN_FACES or kernels.numba_loaded()
+    if not compiled and _consistently_wound(F):  # the compiled search is cheaper than this test
+        return F
+    flip = _compiled_flips(F) if compiled else _winding_flips(F)[0]
+    if flip is not None and not flip.any():
+        return F
     if flip is None:  # a case where bfs_orient's visiting order matters: let it decide
         return igl.bfs_orient(F)[0]
     oriented = F.copy()

@@ -537,3 +537,65 @@ def corner_mass_sums(F, cot, double_area, sq, n):  # pragma: no cover - compiled
                 value = (sq[j, f] * cot[j, f] + sq[k, f] * cot[k, f]) / 8.0
             mass[F[f, i]] += value
     return mass
+
+
+def clipped_barycentric(P, V, corners):  # pragma: no cover - compiled
+    """Barycentric coordinates of points in their triangles, clipped to [0,1] and renormalised.
+
+    The formula of ``igl.barycentric_coordinates``; a degenerate triangle (no
+    finite coordinates) gives its first corner.
+
+    Parameters
+    ----------
+    P : (q,3) float64 array
+    V : (n,3) float64 array
+    corners : (q,3) int64 array
+
+    Returns
+    -------
+    bary : (q,3) float64 array
+    """
+    q = P.shape[0]
+    bary = np.empty((q, 3))
+    for i in range(q):
+        a, b, c = corners[i, 0], corners[i, 1], corners[i, 2]
+        v0 = (V[b, 0] - V[a, 0], V[b, 1] - V[a, 1], V[b, 2] - V[a, 2])
+        v1 = (V[c, 0] - V[a, 0], V[c, 1] - V[a, 1], V[c, 2] - V[a, 2])
+        v2 = (P[i, 0] - V[a, 0], P[i, 1] - V[a, 1], P[i, 2] - V[a, 2])
+        d00 = v0[0] * v0[0] + v0[1] * v0[1] + v0[2] * v0[2]
+        d01 = v0[0] * v1[0] + v0[1] * v1[1] + v0[2] * v1[2]
+        d11 = v1[0] * v1[0] + v1[1] * v1[1] + v1[2] * v1[2]
+        d20 = v2[0] * v0[0] + v2[1] * v0[1] + v2[2] * v0[2]
+        d21 = v2[0] * v1[0] + v2[1] * v1[1] + v2[2] * v1[2]
+        denom = d00 * d11 - d01 * d01
+        x, y, z = 1.0, 0.0, 0.0
+        if denom != 0.0:
+            y = (d11 * d20 - d01 * d21) / denom
+            z = (d00 * d21 - d01 * d20) / denom
+            x = 1.0 - y - z
+            if not (np.isfinite(x) and np.isfinite(y) and np.isfinite(z)):
+                x, y, z = 1.0, 0.0, 0.0
+        x, y, z = min(max(x, 0.0), 1.0), min(max(y, 0.0), 1.0), min(max(z, 0.0), 1.0)
+        total = x + y + z
+        bary[i, 0], bary[i, 1], bary[i, 2] = x / total, y / total, z / total
+    return bary
+
+
+def lower_triangle(indptr, indices, data):  # pragma: no cover - compiled
+    """Row, column and value of every stored entry on or below the diagonal of a CSR matrix."""
+    n = indptr.size - 1
+    count = 0
+    for row in range(n):
+        for p in range(indptr[row], indptr[row + 1]):
+            if indices[p] <= row:
+                count += 1
+    rows = np.empty(count, dtype=np.int64)
+    cols = np.empty(count, dtype=np.int64)
+    vals = np.empty(count)
+    k = 0
+    for row in range(n):
+        for p in range(indptr[row], indptr[row + 1]):
+            if indices[p] <= row:
+                rows[k], cols[k], vals[k] = row, indices[p], data[p]
+                k += 1
+    return rows, cols, vals

@@ -151,6 +151,9 @@ class BodySurface:
         bary : (q,3) float64 array, rows sum to 1, entries clipped to [0, 1]
         """
         T = self.F[face]
+        if len(face) >= COMPILED_MIN_FACES and kernels.numba_loaded():
+            return kernels.compiled(kernels.clipped_barycentric)(np.ascontiguousarray(point, dtype=np.float64),
+                                                                 self.V, np.ascontiguousarray(T))
         bary = igl.barycentric_coordinates(
             np.ascontiguousarray(point), self.V[T[:, 0]], self.V[T[:, 1]], self.V[T[:, 2]]
         )
