@@ -122,7 +122,7 @@ def test_operator_rows_equal_rows_of_the_full_product():
     Q = (L @ sp.diags(mass.sum() / mass) @ L - 300.0 * L).tocsr()
     rows = np.flatnonzero(V[:, 1] > 1.2)
     got = inpainting.InpaintingOperator(V, F, 300.0).rows(rows)
-    assert abs(got - Q[rows]).max() == 0
+    assert abs(got - Q[rows]).max() <= 1e-14 * abs(Q).max()  # the sums run in another order
 
 
 def test_sparse_and_dense_right_hand_sides_agree():

@@ -42,8 +42,8 @@ class InpaintingOperator:
     """The unit-free quadratic form Q = −λL + L M̃⁻¹ L, assembled row by row.
 
     Only the unknown rows of Q are ever needed (Q_uu and Q_uk), so the full
-    n×n product is never formed; a row block equals the same rows of the full Q
-    bit for bit (same products, same summation order).
+    n×n product is never formed; a row block equals the same rows of the full
+    product to rounding (the same products, summed in column order).
 
     Parameters
     ----------
@@ -55,14 +55,18 @@ class InpaintingOperator:
 
     def __init__(self, V, F, dirichlet_weight):
         self.L, mass = laplacian.laplacian_and_mass(V, F)
-        self.normalised_inverse = sp.diags(mass.sum() / mass)
+        self.normalised_inverse = mass.sum() / mass  # (n,), the diagonal of M̃⁻¹
         self.dirichlet_weight = dirichlet_weight
         self.shape = self.L.shape
 
     def rows(self, idx):
         """Rows ``idx`` ((r,) int array) of Q as an (r,n) csr matrix."""
         L_rows = self.L[idx]
-        Q = L_rows @ self.normalised_inverse @ self.L
+        # L_rows @ diag(m) scales each stored entry by its column's m: the same
+        # single product per entry as the sparse product, without it.
+        scaled = sp.csr_matrix((L_rows.data * self.normalised_inverse[L_rows.indices], L_rows.indices,
+                                L_rows.indptr), shape=L_rows.shape)
+        Q = scaled @ self.L
         if self.dirichlet_weight:
             Q = Q - self.dirichlet_weight * L_rows
         return Q.tocsr()
