@@ -328,7 +328,7 @@ def test_compiled_weight_blend_equals_the_sparse_product(monkeypatch):
     got, got_normals = body.interpolate(face, bary)
     expected.sort_indices()
     assert np.array_equal(got.indptr, expected.indptr) and np.array_equal(got.indices, expected.indices)
-    assert np.array_equal(got.data, expected.data) and np.array_equal(got_normals, normals)
+    assert np.array_equal(got.data, expected.data) and np.allclose(got_normals, normals, rtol=0, atol=1e-15)
     python = kernels.blend_rows(body.F[face], bary, body.W.indptr, body.W.indices, body.W.data, body.W.shape[1])
     assert all(np.array_equal(a, b) for a, b in zip(python, (got.indptr, got.indices, got.data)))
 
@@ -383,3 +383,21 @@ def test_compiled_lower_triangle_equals_the_mask():
     lower = sp.tril(A).tocsr()
     got = sp.csr_matrix((vals, (rows, cols)), shape=A.shape)
     assert abs(got - lower).max() == 0 and got.nnz == lower.nnz
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_compiled_adjacency_and_edge_lengths_equal_numpy(compiled, monkeypatch):
+    F = scrambled_faces(2)
+    F = np.vstack([F, [[0, 0, 1]]])  # a collapsed face: no self loop
+    n = int(F.max()) + 2
+    V = np.random.default_rng(4).random((n, 3))
+    expected = smoothing.adjacency(F, n)
+    lengths = smoothing.edge_lengths(V, expected)
+    monkeypatch.setattr(kernels, "numba_loaded", lambda: True)
+    monkeypatch.setattr(smoothing, "COMPILED_MIN_FACES", 0)
+    if not compiled:
+        monkeypatch.setattr(kernels, "compiled", lambda kernel: kernel)
+    got = smoothing.adjacency(F, n)
+    assert np.array_equal(got.indptr, expected.indptr) and np.array_equal(got.indices, expected.indices)
+    assert got.indices.dtype == expected.indices.dtype and np.all(got.data == 1)
+    assert np.array_equal(smoothing.edge_lengths(V, got), lengths)

@@ -167,9 +167,8 @@ def _consistently_wound(F):
 
 def _compiled_flips(F):
     """:func:`_winding_flips`'s flips from :func:`kernels.winding_flips`; None where it declines."""
-    tail, head = F.ravel(), F[:, [1, 2, 0]].ravel()
-    if np.any(tail == head):
-        return None
+    if np.any((F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])):
+        return None  # a collapsed face: bfs_orient decides
     flip = kernels.compiled(kernels.winding_flips)(F, int(F.max()) + 1)
     return None if flip[0] < 0 else flip.astype(bool)
 

@@ -599,3 +599,71 @@ def lower_triangle(indptr, indices, data):  # pragma: no cover - compiled
                 rows[k], cols[k], vals[k] = row, indices[p], data[p]
                 k += 1
     return rows, cols, vals
+
+
+def vertex_adjacency(F, n):  # pragma: no cover - compiled
+    """CSR arrays of ``smoothing.adjacency``: sorted unique neighbours, no self loops."""
+    m = F.shape[0]
+    count = np.zeros(n + 1, dtype=np.int64)
+    for f in range(m):
+        for k in range(3):
+            a, b = F[f, k], F[f, (k + 1) % 3]
+            if a != b:
+                count[a + 1] += 1
+                count[b + 1] += 1
+    for v in range(n):
+        count[v + 1] += count[v]
+    fill = count[:-1].copy()
+    cols = np.empty(count[n], dtype=np.int64)
+    for f in range(m):
+        for k in range(3):
+            a, b = F[f, k], F[f, (k + 1) % 3]
+            if a != b:
+                cols[fill[a]] = b
+                fill[a] += 1
+                cols[fill[b]] = a
+                fill[b] += 1
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    indices = np.empty(count[n], dtype=np.int32)
+    q = 0
+    for row in range(n):
+        lo, hi = count[row], count[row + 1]
+        for a in range(lo + 1, hi):
+            b = a
+            while b > lo and cols[b - 1] > cols[b]:
+                cols[b - 1], cols[b] = cols[b], cols[b - 1]
+                b -= 1
+        for p in range(lo, hi):
+            if p == lo or cols[p] != cols[p - 1]:
+                indices[q] = cols[p]
+                q += 1
+        indptr[row + 1] = q
+    return indptr, indices[:q]
+
+
+def csr_edge_lengths(V, indptr, indices):  # pragma: no cover - compiled
+    """Length of every stored edge of a CSR adjacency, summed x², y², z² in that order."""
+    lengths = np.empty(indices.size)
+    for row in range(indptr.size - 1):
+        for p in range(indptr[row], indptr[row + 1]):
+            j = indices[p]
+            dx, dy, dz = V[row, 0] - V[j, 0], V[row, 1] - V[j, 1], V[row, 2] - V[j, 2]
+            lengths[p] = np.sqrt(dx * dx + dy * dy + dz * dz)
+    return lengths
+
+
+def blend_normals(corners, bary, N):  # pragma: no cover - compiled
+    """Unit normals blended from three corner normals each (zero where they cancel)."""
+    q = corners.shape[0]
+    out = np.zeros((q, 3))
+    for i in range(q):
+        x = y = z = 0.0
+        for k in range(3):
+            v, b = corners[i, k], bary[i, k]
+            x += b * N[v, 0]
+            y += b * N[v, 1]
+            z += b * N[v, 2]
+        length = np.sqrt(x * x + y * y + z * z)
+        if length > 0:
+            out[i, 0], out[i, 1], out[i, 2] = x / length, y / length, z / length
+    return out

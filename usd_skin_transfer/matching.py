@@ -178,14 +178,14 @@ class BodySurface:
         """
         q = len(face)
         T = self.F[face]
-        if q >= COMPILED_MIN_FACES and kernels.numba_loaded():  # one pass, no (q,nb) matrix
+        if q >= COMPILED_MIN_FACES and kernels.numba_loaded():  # one pass each, no (q,nb) matrix
             W = self.W if self.W.has_canonical_format else _canonical_copy(self.W)
-            arrays = kernels.compiled(kernels.blend_rows)(
-                T, np.ascontiguousarray(bary, dtype=np.float64), W.indptr, W.indices, W.data, W.shape[1])
-            weights = sp.csr_matrix(arrays[::-1], shape=(q, W.shape[1]))
-        else:
-            pick = sp.csr_matrix((bary.ravel(), (np.repeat(np.arange(q), 3), T.ravel())), shape=(q, len(self.V)))
-            weights = (pick @ self.W).tocsr()
+            bary = np.ascontiguousarray(bary, dtype=np.float64)
+            arrays = kernels.compiled(kernels.blend_rows)(T, bary, W.indptr, W.indices, W.data, W.shape[1])
+            normals = kernels.compiled(kernels.blend_normals)(T, bary, self.N)
+            return sp.csr_matrix(arrays[::-1], shape=(q, W.shape[1])), normals
+        pick = sp.csr_matrix((bary.ravel(), (np.repeat(np.arange(q), 3), T.ravel())), shape=(q, len(self.V)))
+        weights = (pick @ self.W).tocsr()
         normals = np.einsum("qk,qkd->qd", bary, self.N[T])
         length = np.linalg.norm(normals, axis=1, keepdims=True)
         normals = np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
