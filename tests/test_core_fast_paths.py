@@ -119,7 +119,7 @@ def test_influence_limit_against_per_row_loop(mode):
             kept[order[:3]] = w[order[:3]]
         else:
             kept[order[:3]] = w[order[:3]] - w[order[3]]
-        kept[kept < influences.TOLERANCES.weight_floor] = 0
+        kept = influences.fade_small(kept, influences.TOLERANCES.weight_floor)
         kept = kept / kept.sum()
         assert np.allclose(got, kept, atol=1e-12)
     assert np.all((out > 0).sum(axis=1) <= 3)
@@ -154,3 +154,11 @@ def test_weld_map_matches_brute_force_with_clusters_of_copies():
     _, labels = csgraph.connected_components(sp.csr_matrix(cdist(P, P) <= 1e-9), directed=False)
     _, expected_welded, expected_rep = np.unique(labels, return_index=True, return_inverse=True)
     assert np.array_equal(rep, expected_rep) and np.array_equal(welded, expected_welded)
+
+
+def test_small_influences_fade_out_continuously():
+    floor = influences.TOLERANCES.weight_floor
+    w = np.array([0.0, 0.5, 1.0, 1.5, 2.0, 3.0]) * floor
+    assert np.allclose(influences.fade_small(w, floor), np.array([0, 0, 0, 1.0, 2.0, 3.0]) * floor)
+    near = np.array([floor * (1 + 1e-12), floor * (1 - 1e-12), 2 * floor * (1 - 1e-12)])
+    assert np.allclose(influences.fade_small(near, floor), [0, 0, 2 * floor], atol=1e-12)

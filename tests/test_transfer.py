@@ -6,6 +6,7 @@ import pytest
 from meshes import body_and_garment, body_weights, grid_tube, rotation
 from usd_skin_transfer import TOLERANCES, TransferSettings, transfer_weights
 from usd_skin_transfer.errors import InputError, SkinTransferError
+from usd_skin_transfer.influences import fade_small
 from usd_skin_transfer.matching import BodySurface
 
 
@@ -29,7 +30,7 @@ def test_tight_garment_copies_closest_point_weights():
     T = Fb[face]
     bary = igl.barycentric_coordinates(point, Vb[T[:, 0]], Vb[T[:, 1]], Vb[T[:, 2]])
     expected = np.einsum("qk,qkj->qj", bary, Wb[T])
-    expected[expected < TOLERANCES.weight_floor] = 0.0  # engine-ready: influences under 1 % are dropped
+    expected = fade_small(expected, TOLERANCES.weight_floor)  # engine-ready: influences under 1 % are dropped
     expected /= expected.sum(axis=1, keepdims=True)
     assert np.allclose(result.weights, expected, atol=1e-9)
 

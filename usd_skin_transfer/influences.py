@@ -4,7 +4,9 @@ Two pruning modes. ``hard`` keeps the K largest weights of each row (what
 engines do on import). ``smooth`` subtracts the (K+1)-th largest weight from
 the row before clipping at zero: the result is continuous in the weights, so
 two neighbouring vertices whose K-th and (K+1)-th joints swap places do not
-jump, which is what tears edges after a hard cut.
+jump, which is what tears edges after a hard cut. Influences under 1 %
+(``TOLERANCES.weight_floor``) are then faded out, as engines' "prune small
+weights" does, but continuously (:func:`fade_small`).
 """
 
 import numpy as np
@@ -113,9 +115,29 @@ def limit_influences(W, max_influences, mode="smooth"):
         cut[rows[at_cut]] = W.data[at_cut]
         W.data = W.data - cut[rows]
     W.data[ranks >= max_influences] = 0.0
-    W.data[W.data < TOLERANCES.weight_floor] = 0.0
+    W.data = fade_small(W.data, TOLERANCES.weight_floor)
     W.eliminate_zeros()
     return normalize_rows(W)
+
+
+def fade_small(weights, floor):
+    """Drop weights under ``floor`` and ramp those up to ``2·floor`` back in.
+
+    ``w → 0`` below the floor, ``2(w − floor)`` up to twice the floor, ``w``
+    above: continuous, so a weight at the floor cannot flip between kept and
+    dropped under rounding (a hard cut would make the result jump by the floor).
+
+    Parameters
+    ----------
+    weights : (k,) float array
+    floor : float
+
+    Returns
+    -------
+    faded : (k,) float array
+    """
+    ramp = np.where(weights > floor, 2.0 * (weights - floor), 0.0)
+    return np.where(weights < 2.0 * floor, ramp, weights)
 
 
 def pack_influences(W, width):

@@ -31,10 +31,12 @@ class Tolerances:
     mass_floor: float = 1e-8
     #: Cotangents are clamped to ±this so slivers cannot blow up L.
     max_cotangent: float = 1e5
-    #: Weights below this are dropped before renormalising.
+    #: Influences below this are dropped before renormalising (faded in up to twice it).
     weight_floor: float = 0.01
     #: A vertex normal shorter than this fraction of its faces' summed normals is undefined.
     normal_cancellation: float = 1e-6
+    #: Relative difference under which two distances count as a tie.
+    tie: float = 1e-9
     #: |row sum − 1| allowed in a written binding.
     weight_sum: float = 1e-4
     #: A piece with no match whose closest approach to the body exceeds this

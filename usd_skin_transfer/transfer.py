@@ -76,6 +76,10 @@ def _validate_garment(V, F):
     return V, F
 
 
+# Nearest weighted points looked at for a point in no face (ties are shared).
+_TIED_NEIGHBOURS = 8
+
+
 def _stage(name):
     """Announce a stage; front ends (the CLI's progress line) read the ``stage`` attribute."""
     log.info("%s", name, extra={"stage": name})
@@ -166,14 +170,24 @@ class _Solve:
 
 
 def _unreferenced_weights(state):
-    """Points in no face copy the nearest weighted garment point (or the body)."""
+    """Points in no face copy the nearest weighted garment point (or the body).
+
+    Equidistant nearest points (a regular grid) share the copy equally, so
+    rounding under a rigid motion cannot pick a different one.
+    """
     loose = np.flatnonzero(state.labels < 0)
     if loose.size == 0:
         return
     weighted = np.flatnonzero(state.labels >= 0)
     if weighted.size:
-        _, nearest = cKDTree(state.V[weighted]).query(state.V[loose])
-        state.W = _set_rows(state.W, loose, state.W[weighted[nearest]])
+        k = min(_TIED_NEIGHBOURS, weighted.size)
+        dist, nearest = cKDTree(state.V[weighted]).query(state.V[loose], k=k)
+        dist, nearest = dist.reshape(loose.size, k), nearest.reshape(loose.size, k)
+        tied = dist <= dist[:, :1] * (1.0 + TOLERANCES.tie) + np.finfo(float).tiny
+        share = tied / tied.sum(axis=1, keepdims=True)
+        rows = np.repeat(np.arange(loose.size), k)
+        blend = sp.csr_matrix((share.ravel(), (rows, weighted[nearest].ravel())), shape=(loose.size, len(state.V)))
+        state.W = _set_rows(state.W, loose, (blend @ state.W).tocsr())
     else:
         state.W = _set_rows(state.W, loose, state.m["weights"][loose])
     state.fallback[loose] = True
