@@ -71,12 +71,16 @@ def child(variant, case_path, warmup, save_path):
         case = [data[k] for k in ("V_body", "F_body", "W_body", "V_garment", "F_garment")]
     started = time.perf_counter()
     if warmup:
+        small = synthetic.make_case(WARMUP_SIZE, n_body=5_000)
         if variant == "ours" and len(case[3]) >= NUMBA_WARM_SIZE:
             # Garments this large run compiled loops; loading numba and their cached
-            # machine code is a once-per-process cost (about 0.5-1 s), paid here
-            # as a pipeline pays it on its first large garment.
-            import numba  # noqa: F401
-        _run(variant, *synthetic.make_case(WARMUP_SIZE, n_body=5_000))
+            # machine code (compiling it, on the first run after an install) is a
+            # once-per-process cost, paid here as a pipeline pays it on its first
+            # large garment.
+            from usd_skin_transfer import kernels
+            with kernels.compiled_everywhere():
+                _run(variant, *small)
+        _run(variant, *small)
     warmup_seconds = time.perf_counter() - started
     started = time.perf_counter()
     W, matched, timings = _run(variant, *case)

@@ -1,5 +1,7 @@
 """Each speed path of the numeric core against the plain formulation it replaced."""
 
+import dataclasses
+
 import igl
 import numpy as np
 import pytest
@@ -53,7 +55,7 @@ def test_consistent_winding_skips_the_patch_search(monkeypatch):
 
 @pytest.mark.parametrize("seed", range(8))
 def test_compiled_orientation_equals_bfs_orient(seed, monkeypatch):
-    monkeypatch.setattr(cleanup, "_COMPILED_MIN_FACES", 0)
+    monkeypatch.setattr(kernels.THRESHOLDS, "orientation_faces", 0)
     F = scrambled_faces(seed)
     assert np.array_equal(cleanup.oriented_faces(F), igl.bfs_orient(F)[0])
     python = kernels.winding_flips(F, int(F.max()) + 1)  # the uncompiled twin
@@ -65,7 +67,7 @@ def test_compiled_orientation_equals_bfs_orient(seed, monkeypatch):
 
 
 def test_compiled_orientation_declines_where_parity_is_undefined(monkeypatch):
-    monkeypatch.setattr(cleanup, "_COMPILED_MIN_FACES", 0)
+    monkeypatch.setattr(kernels.THRESHOLDS, "orientation_faces", 0)
     F = moebius()
     assert cleanup._compiled_flips(F) is None
     assert np.array_equal(cleanup.oriented_faces(F), igl.bfs_orient(F)[0])
@@ -233,7 +235,7 @@ def test_smoothing_region_equals_full_dijkstra():
 @pytest.mark.parametrize("compiled", [True, False])
 def test_vertex_components_equal_unique_relabel(seed, compiled, monkeypatch):
     monkeypatch.setattr(kernels, "numba_loaded", lambda: compiled)
-    monkeypatch.setattr(cleanup, "_COMPILED_MIN_FACES", 0 if compiled else 10**9)
+    monkeypatch.setattr(kernels.THRESHOLDS, "orientation_faces", 0 if compiled else 10**9)
     F = scrambled_faces(seed)
     n = int(F.max()) + 3  # trailing points in no face
     _, labels = sp.csgraph.connected_components(
@@ -309,7 +311,7 @@ def test_limit_influences_dispatches_to_the_compiled_rows(monkeypatch):
     W = sp.csr_matrix(rng.random((300, 20)) * (rng.random((300, 20)) > 0.5))
     expected = influences.limit_influences(W, 4)
     kernels.compiled(kernels.limit_rows)  # numba loaded
-    monkeypatch.setattr(influences, "COMPILED_MIN_ENTRIES", 0)
+    monkeypatch.setattr(kernels.THRESHOLDS, "entries", 0)
     got = influences.limit_influences(W, 4)
     assert np.array_equal(got.indices, expected.indices) and abs(got - expected).max() < 1e-14
 
@@ -324,7 +326,7 @@ def test_compiled_weight_blend_equals_the_sparse_product(monkeypatch):
     bary = body.barycentric(face, point)
     expected, normals = body.interpolate(face, bary)
     monkeypatch.setattr(kernels, "numba_loaded", lambda: True)
-    monkeypatch.setattr(matching, "COMPILED_MIN_FACES", 0)
+    monkeypatch.setattr(kernels.THRESHOLDS, "faces", 0)
     got, got_normals = body.interpolate(face, bary)
     expected.sort_indices()
     assert np.array_equal(got.indptr, expected.indptr) and np.array_equal(got.indices, expected.indices)
@@ -355,7 +357,7 @@ def test_compiled_voronoi_mass_equals_numpy(compiled, monkeypatch):
     terms = laplacian._triangle_terms(V, F)
     expected = laplacian._voronoi(F, *terms, len(V) + 1)
     monkeypatch.setattr(kernels, "numba_loaded", lambda: True)
-    monkeypatch.setattr(laplacian, "COMPILED_MIN_FACES", 0)
+    monkeypatch.setattr(kernels.THRESHOLDS, "faces", 0)
     if not compiled:
         monkeypatch.setattr(kernels, "compiled", lambda kernel: kernel)
     assert np.array_equal(laplacian._voronoi(F, *terms, len(V) + 1), expected)
@@ -370,7 +372,7 @@ def test_compiled_barycentric_equals_igl(monkeypatch):
     face[:4] = len(Fb) - 1
     expected = body.barycentric(face, point)
     monkeypatch.setattr(kernels, "numba_loaded", lambda: True)
-    monkeypatch.setattr(matching, "COMPILED_MIN_FACES", 0)
+    monkeypatch.setattr(kernels.THRESHOLDS, "faces", 0)
     got = body.barycentric(face, point)
     assert np.allclose(got, expected, rtol=0, atol=1e-12)
     python = kernels.clipped_barycentric(np.ascontiguousarray(point), body.V, body.F[face])
@@ -394,10 +396,22 @@ def test_compiled_adjacency_and_edge_lengths_equal_numpy(compiled, monkeypatch):
     expected = smoothing.adjacency(F, n)
     lengths = smoothing.edge_lengths(V, expected)
     monkeypatch.setattr(kernels, "numba_loaded", lambda: True)
-    monkeypatch.setattr(smoothing, "COMPILED_MIN_FACES", 0)
+    monkeypatch.setattr(kernels.THRESHOLDS, "faces", 0)
     if not compiled:
         monkeypatch.setattr(kernels, "compiled", lambda kernel: kernel)
     got = smoothing.adjacency(F, n)
     assert np.array_equal(got.indptr, expected.indptr) and np.array_equal(got.indices, expected.indices)
     assert got.indices.dtype == expected.indices.dtype and np.all(got.data == 1)
     assert np.array_equal(smoothing.edge_lengths(V, got), lengths)
+
+
+def test_compiled_everywhere_runs_the_pipeline_compiled_and_restores_the_thresholds():
+    from usd_skin_transfer import transfer_weights
+    Vb, Fb, Wb, Vg, Fg = body_and_garment()
+    before = dataclasses.asdict(kernels.THRESHOLDS)
+    plain = transfer_weights(Vb, Fb, Wb, Vg, Fg)
+    with kernels.compiled_everywhere():
+        assert all(value == 0 for value in dataclasses.asdict(kernels.THRESHOLDS).values())
+        compiled = transfer_weights(Vb, Fb, Wb, Vg, Fg)
+    assert dataclasses.asdict(kernels.THRESHOLDS) == before
+    assert abs(compiled.weights_csr - plain.weights_csr).max() < 1e-10

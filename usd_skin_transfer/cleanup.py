@@ -14,9 +14,6 @@ from scipy.spatial import cKDTree
 
 from . import kernels
 
-# Faces above which the orientation search runs compiled even before numba is
-# loaded: the numpy double cover costs ~1.5 s at 2M faces, the loop ~0.1 s.
-_COMPILED_MIN_FACES = 500_000
 
 
 def weld_map(V, tolerance):
@@ -136,7 +133,7 @@ def oriented_faces(F):
     F = np.ascontiguousarray(F, dtype=np.int64)
     if len(F) == 0:
         return F
-    compiled = len(F) >= _COMPILED_MIN_FACES or kernels.numba_loaded()
+    compiled = len(F) >= kernels.THRESHOLDS.orientation_faces or kernels.numba_loaded()
     if not compiled and _consistently_wound(F):  # the compiled search is cheaper than this test
         return F
     flip = _compiled_flips(F) if compiled else _winding_flips(F)[0]
@@ -231,7 +228,7 @@ def vertex_components(F, n):
     count : int
         Number of pieces (ids 0..count-1).
     """
-    if len(F) >= _COMPILED_MIN_FACES or (len(F) and kernels.numba_loaded()):
+    if len(F) >= kernels.THRESHOLDS.orientation_faces or (len(F) and kernels.numba_loaded()):
         labels, count = kernels.compiled(kernels.vertex_pieces)(np.ascontiguousarray(F, dtype=np.int64), n)
         return labels, int(count)
     referenced = np.zeros(n, dtype=bool)

@@ -15,9 +15,6 @@ import scipy.sparse as sp
 from . import kernels
 from .settings import TOLERANCES
 
-# Stored weights from which the compiled row loop prunes once numba is loaded:
-# one pass over the rows instead of a dozen numpy passes over every entry.
-COMPILED_MIN_ENTRIES = 1_000_000
 
 
 def _row_ranks(W, min_count=0):
@@ -99,7 +96,7 @@ def limit_influences(W, max_influences, mode="smooth"):
         Non-negative, ≤ K non-zeros per row, rows sum to 1 (or 0 if all-zero).
     """
     W = sp.csr_matrix(W, dtype=np.float64, copy=True)
-    if W.nnz >= COMPILED_MIN_ENTRIES and kernels.numba_loaded():
+    if W.nnz >= kernels.THRESHOLDS.entries and kernels.numba_loaded():
         W.sum_duplicates()
         arrays = kernels.compiled(kernels.limit_rows)(
             W.indptr, W.indices, W.data, int(max_influences), mode == "smooth", float(TOLERANCES.weight_floor))

@@ -33,9 +33,6 @@ except ImportError:  # pragma: no cover - exercised only where kvxopt is missing
 # Regions smaller than this are batched into one factorisation: a factorisation
 # has a fixed cost that dominates for the many tiny regions of folds and patches.
 _BATCH_REGION_SIZE = 256
-# Stored entries from which the lower triangle is read off by the compiled loop
-# once numba is loaded.
-_COMPILED_MIN_ENTRIES = 1_000_000
 
 
 class InpaintingOperator:
@@ -141,7 +138,7 @@ def _kv_sparse(M):
 def _kv_lower(A):
     """Lower triangle of csr ``A`` for CHOLMOD, read off the rows (no tril copy)."""
     A = sp.csr_matrix(A)
-    if A.nnz >= _COMPILED_MIN_ENTRIES and kernels.numba_loaded():
+    if A.nnz >= kernels.THRESHOLDS.entries and kernels.numba_loaded():
         rows, cols, vals = kernels.compiled(kernels.lower_triangle)(A.indptr, A.indices, A.data)
         return _kv_spmatrix(vals, rows, cols, A.shape)
     rows = np.repeat(np.arange(A.shape[0], dtype=np.int64), np.diff(A.indptr))

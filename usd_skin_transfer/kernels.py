@@ -8,6 +8,8 @@ load cost about 0.5 s and 50 MiB once per process, more than small garments
 save, so callers choose the kernel by size.
 """
 
+import contextlib
+import dataclasses
 import functools
 import sys
 
@@ -44,3 +46,40 @@ def compiled(kernel):
     except ImportError:  # pragma: no cover - numba is a declared dependency
         return kernel
     return numba.njit(cache=True, nogil=True)(kernel)
+
+
+@dataclasses.dataclass
+class Thresholds:
+    """Sizes from which the compiled loops run; below them the numpy forms do.
+
+    Numba's import and cache load cost about 0.5 s once per process, so only
+    the orientation search and the smoothing sweeps load it (from their
+    thresholds); every other loop runs compiled once it is loaded, from
+    ``faces`` faces (or queries) or ``entries`` stored weights.
+    """
+
+    faces: int = 100_000
+    entries: int = 1_000_000
+    #: The numpy double cover costs ~1.5 s at 2M faces, the compiled search ~0.2 s.
+    orientation_faces: int = 500_000
+    #: Below this many (rows × joints) cells the sweeps are one scipy triangular
+    #: solve each, cheaper than loading numba (~4 µs per 40-joint row).
+    sweep_cells: int = 2_000_000
+
+
+THRESHOLDS = Thresholds()
+
+
+@contextlib.contextmanager
+def compiled_everywhere():
+    """Run every compiled loop whatever the size (warm-ups: load or compile them all once)."""
+    import numba  # noqa: F401  (loaded: the gates below open)
+
+    saved = dataclasses.asdict(THRESHOLDS)
+    for name in saved:
+        setattr(THRESHOLDS, name, 0)
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            setattr(THRESHOLDS, name, value)

@@ -22,9 +22,6 @@ log = logging.getLogger(__name__)
 # the GIL but balances each call statically, so far-off queries leave a core
 # idle; many smaller calls on a pool keep both busy (1M queries: 3.1 -> 2.2 s).
 QUERY_CHUNK = 32_768
-# Faces (and queries) from which normals are summed and body weights blended by
-# the compiled loops once numba is loaded.
-COMPILED_MIN_FACES = 100_000
 
 
 def vertex_normals(V, F):
@@ -40,7 +37,7 @@ def vertex_normals(V, F):
     N : (n,3) float64 array
         Unit normals, or zero rows where undefined.
     """
-    if len(F) >= COMPILED_MIN_FACES and kernels.numba_loaded():
+    if len(F) >= kernels.THRESHOLDS.faces and kernels.numba_loaded():
         N, magnitude = kernels.compiled(kernels.face_normal_sums)(
             np.ascontiguousarray(V, dtype=np.float64), np.ascontiguousarray(F, dtype=np.int64))
     else:
@@ -151,7 +148,7 @@ class BodySurface:
         bary : (q,3) float64 array, rows sum to 1, entries clipped to [0, 1]
         """
         T = self.F[face]
-        if len(face) >= COMPILED_MIN_FACES and kernels.numba_loaded():
+        if len(face) >= kernels.THRESHOLDS.faces and kernels.numba_loaded():
             return kernels.compiled(kernels.clipped_barycentric)(np.ascontiguousarray(point, dtype=np.float64),
                                                                  self.V, np.ascontiguousarray(T))
         bary = igl.barycentric_coordinates(
@@ -178,7 +175,7 @@ class BodySurface:
         """
         q = len(face)
         T = self.F[face]
-        if q >= COMPILED_MIN_FACES and kernels.numba_loaded():  # one pass each, no (q,nb) matrix
+        if q >= kernels.THRESHOLDS.faces and kernels.numba_loaded():  # one pass each, no (q,nb) matrix
             W = self.W if self.W.has_canonical_format else _canonical_copy(self.W)
             bary = np.ascontiguousarray(bary, dtype=np.float64)
             arrays = kernels.compiled(kernels.blend_rows)(T, bary, W.indptr, W.indices, W.data, W.shape[1])

@@ -19,14 +19,6 @@ from . import kernels
 
 log = logging.getLogger(__name__)
 
-# Regions with fewer (rows x joints) cells than this sweep with scipy's
-# triangular solve: numba's import and cache load (~0.5 s and ~50 MiB, once per
-# process) cost more than the slower sweeps (~4 us per 40-joint row).
-_COMPILED_MIN_CELLS = 2_000_000
-# Faces (or stored edges) from which the adjacency and edge lengths are built by
-# the compiled loops once numba is loaded.
-COMPILED_MIN_FACES = 100_000
-
 
 def adjacency(F, n):
     """Unweighted vertex adjacency of a triangle mesh.
@@ -43,7 +35,7 @@ def adjacency(F, n):
         1 where two vertices share an edge, symmetric, zero diagonal.
     """
     F = np.asarray(F, dtype=np.int64).reshape(-1, 3)
-    if len(F) >= COMPILED_MIN_FACES and kernels.numba_loaded():
+    if len(F) >= kernels.THRESHOLDS.faces and kernels.numba_loaded():
         indptr, indices = kernels.compiled(kernels.vertex_adjacency)(np.ascontiguousarray(F), n)
         return sp.csr_matrix((np.ones(indices.size), indices, indptr), shape=(n, n))
     tail, head = np.concatenate([F[:, 0], F[:, 1], F[:, 2]]), np.concatenate([F[:, 1], F[:, 2], F[:, 0]])
@@ -107,7 +99,7 @@ def edge_lengths(V, A):
     # Per coordinate on contiguous columns, the row side repeated rather than
     # gathered: the sums of np.linalg.norm(V[i] - V[j], axis=1) in its order
     # (x² + y², then + z²), bit for bit, without (nnz,3) strided temporaries.
-    if A.nnz >= COMPILED_MIN_FACES and kernels.numba_loaded():
+    if A.nnz >= kernels.THRESHOLDS.faces and kernels.numba_loaded():
         return kernels.compiled(kernels.csr_edge_lengths)(np.ascontiguousarray(V, dtype=np.float64), A.indptr,
                                                           A.indices)
     counts = np.diff(A.indptr)
@@ -176,7 +168,7 @@ def gauss_seidel_triangular(W, order, indptr, indices, steps, strength):
 
 
 def _default_kernel(cells):
-    if cells < _COMPILED_MIN_CELLS and not kernels.numba_loaded():
+    if cells < kernels.THRESHOLDS.sweep_cells and not kernels.numba_loaded():
         return gauss_seidel_triangular
     return compiled_kernel()
 
