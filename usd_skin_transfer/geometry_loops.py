@@ -48,7 +48,20 @@ def face_normal_sums(V, F):  # pragma: no cover - compiled
 
 
 def triangle_terms(V, F, max_cotangent):  # pragma: no cover - compiled
-    """``laplacian._triangle_terms`` in one pass: cotangents (3,m), 2·areas (m,), squared edges (3,m)."""
+    """``laplacian._triangle_terms`` in one pass.
+
+    Parameters
+    ----------
+    V : (n,3) float64 array
+    F : (m,3) int64 array
+    max_cotangent : float
+
+    Returns
+    -------
+    cot : (3,m) float64 array, clamped corner cotangents
+    double_area : (m,) float64 array
+    sq : (3,m) float64 array, squared edge opposite each corner
+    """
     m = F.shape[0]
     cot = np.empty((3, m))
     double_area = np.empty(m)
@@ -177,7 +190,17 @@ def corner_mass_sums(F, cot, double_area, sq, n):  # pragma: no cover - compiled
 
 
 def csr_edge_lengths(V, indptr, indices):  # pragma: no cover - compiled
-    """Length of every stored edge of a CSR adjacency, summed x², y², z² in that order."""
+    """Length of every stored edge of a CSR adjacency, summed x², y², z² in that order.
+
+    Parameters
+    ----------
+    V : (n,3) float64 array
+    indptr, indices : CSR arrays of the (n,n) adjacency
+
+    Returns
+    -------
+    lengths : (nnz,) float64 array, in CSR order
+    """
     lengths = np.empty(indices.size)
     for row in range(indptr.size - 1):
         for p in range(indptr[row], indptr[row + 1]):
@@ -230,7 +253,18 @@ def clipped_barycentric(P, V, corners):  # pragma: no cover - compiled
 
 
 def blend_normals(corners, bary, N):  # pragma: no cover - compiled
-    """Unit normals blended from three corner normals each (zero where they cancel)."""
+    """Unit normals blended from three corner normals each (zero where they cancel).
+
+    Parameters
+    ----------
+    corners : (q,3) int64 array
+    bary : (q,3) float64 array
+    N : (n,3) float64 array, per-point normals
+
+    Returns
+    -------
+    normals : (q,3) float64 array
+    """
     q = corners.shape[0]
     out = np.zeros((q, 3))
     for i in range(q):

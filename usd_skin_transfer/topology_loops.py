@@ -125,7 +125,18 @@ def vertex_pieces(F, n):  # pragma: no cover - compiled
 
 
 def vertex_adjacency(F, n):  # pragma: no cover - compiled
-    """CSR arrays of ``smoothing.adjacency``: sorted unique neighbours, no self loops."""
+    """CSR arrays of ``smoothing.adjacency``: sorted unique neighbours, no self loops.
+
+    Parameters
+    ----------
+    F : (m,3) int64 array
+    n : int
+
+    Returns
+    -------
+    indptr : (n+1,) int64 array
+    indices : (nnz,) int32 array
+    """
     m = F.shape[0]
     count = np.zeros(n + 1, dtype=np.int64)
     for f in range(m):

@@ -11,7 +11,16 @@ import numpy as np
 
 
 def gauss_seidel_sweeps(W, order, indptr, indices, steps, strength):  # pragma: no cover - compiled
-    """In-place sweeps ``w_i ← (1 − s)·w_i + s·mean(w_j)`` over ``order`` ((r,k) W)."""
+    """In-place sweeps ``w_i ← (1 − s)·w_i + s·mean(w_j)`` over ``order``.
+
+    Parameters
+    ----------
+    W : (r,k) float64 array, modified in place
+    order : (s,) int array, rows to update in sweep order
+    indptr, indices : CSR arrays of the (r,r) row adjacency
+    steps : int
+    strength : float
+    """
     k = W.shape[1]
     acc = np.empty(k)
     for _ in range(steps):
@@ -86,7 +95,19 @@ def replace_rows(indptr, indices, data, region, values, value_rows, columns):  #
 
 
 def gather_rows(indptr, indices, data, rows, slot, width):  # pragma: no cover - compiled
-    """Dense (r, width) block of CSR ``rows``; column j of the input goes to ``slot[j]``."""
+    """Dense block of CSR ``rows``; column j of the input goes to ``slot[j]``.
+
+    Parameters
+    ----------
+    indptr, indices, data : CSR arrays of the (n,J) input
+    rows : (r,) int array
+    slot : (J,) int array
+    width : int
+
+    Returns
+    -------
+    dense : (r,width) float64 array
+    """
     dense = np.zeros((rows.size, width))
     for i in range(rows.size):
         row = rows[i]
@@ -242,7 +263,13 @@ def limit_rows(indptr, indices, data, max_influences, smooth, floor):  # pragma:
 
 
 def lower_triangle(indptr, indices, data):  # pragma: no cover - compiled
-    """Row, column and value of every stored entry on or below the diagonal of a CSR matrix."""
+    """Row, column and value of every stored entry on or below the diagonal of a CSR matrix.
+
+    Returns
+    -------
+    rows, cols : (k,) int64 arrays
+    vals : (k,) float64 array
+    """
     n = indptr.size - 1
     count = 0
     for row in range(n):
