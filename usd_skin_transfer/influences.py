@@ -96,7 +96,7 @@ def limit_influences(W, max_influences, mode="smooth"):
         Non-negative, ≤ K non-zeros per row, rows sum to 1 (or 0 if all-zero).
     """
     W = sp.csr_matrix(W, dtype=np.float64, copy=True)
-    if W.nnz >= kernels.THRESHOLDS.entries and kernels.numba_loaded():
+    if kernels.worth_it(W.nnz, "entries"):
         W.sum_duplicates()
         arrays = kernels.compiled(kernels.limit_rows)(
             W.indptr, W.indices, W.data, int(max_influences), mode == "smooth", float(TOLERANCES.weight_floor))

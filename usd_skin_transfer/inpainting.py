@@ -138,7 +138,7 @@ def _kv_sparse(M):
 def _kv_lower(A):
     """Lower triangle of csr ``A`` for CHOLMOD, read off the rows (no tril copy)."""
     A = sp.csr_matrix(A)
-    if A.nnz >= kernels.THRESHOLDS.entries and kernels.numba_loaded():
+    if kernels.worth_it(A.nnz, "entries"):
         rows, cols, vals = kernels.compiled(kernels.lower_triangle)(A.indptr, A.indices, A.data)
         return _kv_spmatrix(vals, rows, cols, A.shape)
     rows = np.repeat(np.arange(A.shape[0], dtype=np.int64), np.diff(A.indptr))

@@ -38,6 +38,19 @@ def numba_loaded():
     return "numba" in sys.modules
 
 
+def worth_it(size, threshold="faces"):
+    """Whether a loaded numba should run the loop for ``size`` items.
+
+    Parameters
+    ----------
+    size : int
+        Faces, queries or stored entries, as the threshold counts them.
+    threshold : str
+        Field of :data:`THRESHOLDS`.
+    """
+    return numba_loaded() and size >= getattr(THRESHOLDS, threshold)
+
+
 @functools.cache
 def compiled(kernel):
     """``kernel`` compiled with numba (cached on disk); the Python function without numba."""

@@ -39,7 +39,7 @@ def _triangle_terms(V, F):
     by corner into contiguous (m,) rows: the same arithmetic as on ``V[F]``
     (m,3,3), without its strided length-3 reductions.
     """
-    if len(F) >= kernels.THRESHOLDS.faces and kernels.numba_loaded():
+    if kernels.worth_it(len(F)):
         terms = kernels.compiled(kernels.triangle_terms)
         return terms(np.ascontiguousarray(V, dtype=np.float64), np.ascontiguousarray(F, dtype=np.int64),
                      float(TOLERANCES.max_cotangent))
@@ -86,7 +86,7 @@ def cotangent_laplacian(V, F):
 
 def _laplacian(F, cot, n):
     """L from the (3,m) corner cotangents; corner i is opposite the edge (i+1, i+2)."""
-    if len(F) >= kernels.THRESHOLDS.faces and kernels.numba_loaded():
+    if kernels.worth_it(len(F)):
         arrays = kernels.compiled(kernels.cotangent_laplacian)(np.ascontiguousarray(F, dtype=np.int64), cot, n)
         return sp.csr_matrix(arrays[::-1], shape=(n, n))
     rows = np.concatenate([F[:, (i + 1) % 3] for i in range(3)])
@@ -115,7 +115,7 @@ def voronoi_mass(V, F):
 
 def _voronoi(F, cot, double_area, sq, n):
     """Mass from the (3,m) cotangents, (m,) double areas and (3,m) squared edges."""
-    if len(F) >= kernels.THRESHOLDS.faces and kernels.numba_loaded():
+    if kernels.worth_it(len(F)):
         mass = kernels.compiled(kernels.corner_mass_sums)(np.ascontiguousarray(F, dtype=np.int64), cot,
                                                           double_area, sq, n)
         return _floored(mass)

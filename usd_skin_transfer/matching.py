@@ -37,7 +37,7 @@ def vertex_normals(V, F):
     N : (n,3) float64 array
         Unit normals, or zero rows where undefined.
     """
-    if len(F) >= kernels.THRESHOLDS.faces and kernels.numba_loaded():
+    if kernels.worth_it(len(F)):
         N, magnitude = kernels.compiled(kernels.face_normal_sums)(
             np.ascontiguousarray(V, dtype=np.float64), np.ascontiguousarray(F, dtype=np.int64))
     else:
@@ -61,14 +61,9 @@ def _face_normal_sums(V, F):
     return N, np.bincount(corners, np.tile(face_len, 3), len(V)).astype(float)
 
 
-def _canonical_copy(W):
-    W = W.copy()
-    W.sum_duplicates()
-    return W
-
-
 def _as_sparse_weights(W, n):
-    W = sp.csr_matrix(W, dtype=np.float64)
+    W = sp.csr_matrix(W, dtype=np.float64, copy=True)
+    W.sum_duplicates()  # canonical: the compiled blend reads each row's entries once, in column order
     if W.shape[0] != n:
         raise InputError(f"body weights have {W.shape[0]} rows for {n} body points")
     if W.nnz and not np.all(np.isfinite(W.data)):
@@ -148,7 +143,7 @@ class BodySurface:
         bary : (q,3) float64 array, rows sum to 1, entries clipped to [0, 1]
         """
         T = self.F[face]
-        if len(face) >= kernels.THRESHOLDS.faces and kernels.numba_loaded():
+        if kernels.worth_it(len(face)):
             return kernels.compiled(kernels.clipped_barycentric)(np.ascontiguousarray(point, dtype=np.float64),
                                                                  self.V, np.ascontiguousarray(T))
         bary = igl.barycentric_coordinates(
@@ -175,9 +170,8 @@ class BodySurface:
         """
         q = len(face)
         T = self.F[face]
-        if q >= kernels.THRESHOLDS.faces and kernels.numba_loaded():  # one pass each, no (q,nb) matrix
-            W = self.W if self.W.has_canonical_format else _canonical_copy(self.W)
-            bary = np.ascontiguousarray(bary, dtype=np.float64)
+        if kernels.worth_it(q):  # one pass each, no (q,nb) matrix
+            W, bary = self.W, np.ascontiguousarray(bary, dtype=np.float64)
             arrays = kernels.compiled(kernels.blend_rows)(T, bary, W.indptr, W.indices, W.data, W.shape[1])
             normals = kernels.compiled(kernels.blend_normals)(T, bary, self.N)
             return sp.csr_matrix(arrays[::-1], shape=(q, W.shape[1])), normals

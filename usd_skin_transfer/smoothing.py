@@ -35,7 +35,7 @@ def adjacency(F, n):
         1 where two vertices share an edge, symmetric, zero diagonal.
     """
     F = np.asarray(F, dtype=np.int64).reshape(-1, 3)
-    if len(F) >= kernels.THRESHOLDS.faces and kernels.numba_loaded():
+    if kernels.worth_it(len(F)):
         indptr, indices = kernels.compiled(kernels.vertex_adjacency)(np.ascontiguousarray(F), n)
         return sp.csr_matrix((np.ones(indices.size), indices, indptr), shape=(n, n))
     tail, head = np.concatenate([F[:, 0], F[:, 1], F[:, 2]]), np.concatenate([F[:, 1], F[:, 2], F[:, 0]])
@@ -99,7 +99,7 @@ def edge_lengths(V, A):
     # Per coordinate on contiguous columns, the row side repeated rather than
     # gathered: the sums of np.linalg.norm(V[i] - V[j], axis=1) in its order
     # (x² + y², then + z²), bit for bit, without (nnz,3) strided temporaries.
-    if A.nnz >= kernels.THRESHOLDS.faces and kernels.numba_loaded():
+    if kernels.worth_it(A.nnz):
         return kernels.compiled(kernels.csr_edge_lengths)(np.ascontiguousarray(V, dtype=np.float64), A.indptr,
                                                           A.indices)
     counts = np.diff(A.indptr)
