@@ -162,3 +162,20 @@ def test_small_influences_fade_out_continuously():
     assert np.allclose(influences.fade_small(w, floor), np.array([0, 0, 0, 1.0, 2.0, 3.0]) * floor)
     near = np.array([floor * (1 + 1e-12), floor * (1 - 1e-12), 2 * floor * (1 - 1e-12)])
     assert np.allclose(influences.fade_small(near, floor), [0, 0, 2 * floor], atol=1e-12)
+
+
+@pytest.mark.parametrize("solver", ["cholmod", "scipy"])
+def test_region_solve_with_a_closest_point_pull_matches_dense_solve(solver):
+    V, F = grid_tube(16, 12, 1.0, 2.0)
+    Q = inpainting.inpainting_operator(V, F, 300.0)
+    rng = np.random.default_rng(3)
+    W = sp.csr_matrix(rng.random((len(V), 3)))
+    unknown = (V[:, 1] > 0.5) & (V[:, 1] < 1.5)
+    p = np.where(V[:, 1] < 0.9, 50.0 * rng.random(len(V)), 0.0)  # part of the region pulled
+    C = W.toarray()[:, [1, 2, 0]]  # targets on the boundary's joints
+    X = inpainting.inpaint(Q, W, unknown, solver, prior=(p, sp.csr_matrix(C))).toarray()
+    u, k = np.flatnonzero(unknown), np.flatnonzero(~unknown)
+    Qd = Q.toarray()
+    A = Qd[np.ix_(u, u)] + np.diag(p[u])
+    dense = np.linalg.solve(A, -Qd[np.ix_(u, k)] @ W.toarray()[k] + p[u, None] * C[u])
+    assert np.allclose(X, dense, atol=1e-8)

@@ -265,3 +265,21 @@ def test_bad_body_arrays_raise():
     W[0, 0] = np.inf
     with pytest.raises(SkinTransferError):
         transfer_weights(Vb, Fb, W, Vg, Fg)
+
+
+def test_closest_point_pull_acts_only_within_D_and_moves_angle_rejected_points_toward_the_body():
+    Vb, Fb, Wb, Vg, Fg = body_and_garment()
+    pure = transfer_weights(Vb, Fb, Wb, Vg, Fg, TransferSettings(closest_prior=0.0))
+    pulled = transfer_weights(Vb, Fb, Wb, Vg, Fg)
+    assert_valid(pulled, len(Vg))
+    assert np.array_equal(pure.inpainted, pulled.inpainted)  # the pull changes weights, not the match
+    _, face, point = BodySurface(Vb, Fb, Wb).closest_points(Vg)
+    import igl
+
+    T = Fb[face]
+    closest = np.einsum("qk,qkj->qj", igl.barycentric_coordinates(point, Vb[T[:, 0]], Vb[T[:, 1]], Vb[T[:, 2]]),
+                        Wb[T])
+    near = pure.inpainted & pure.rejected_angle  # within D, normals off: pulled
+    assert near.any()
+    gap = lambda r: np.abs(np.asarray(r.weights)[near] - closest[near]).sum(axis=1).mean()  # noqa: E731
+    assert gap(pulled) < gap(pure)

@@ -165,8 +165,12 @@ def _factor_cholmod(A):
     return solve
 
 
-def inpaint(Q, known_weights, unknown, solver="auto", timings=None):
+def inpaint(Q, known_weights, unknown, solver="auto", timings=None, prior=None):
     """Inpaint the unknown rows: Q_uu X = −Q_uk W_k, per region, active joints only.
+
+    With a ``prior``, row i also pays p_i·|x_i − c_i|² over the joints active on
+    its region's boundary: (Q_uu + diag(p)) X = −Q_uk W_k + diag(p) C, still one
+    Cholesky factorisation per region.
 
     Parameters
     ----------
@@ -180,6 +184,8 @@ def inpaint(Q, known_weights, unknown, solver="auto", timings=None):
     timings : dict, optional
         Accumulates seconds under ``"laplacian"`` (the unknown rows of Q),
         ``"factorization"`` and ``"solve"`` (right-hand sides, solves, scatter).
+    prior : tuple, optional
+        ``(p, C)``: (n,) non-negative strengths and (n,J) csr target weights.
 
     Returns
     -------
@@ -197,12 +203,20 @@ def inpaint(Q, known_weights, unknown, solver="auto", timings=None):
     blocks, placed = [], []
     for positions in regions:
         Q_r = Q_u[positions]
-        rhs = -(Q_r @ known_only).tocsc()
+        rows = unknown_idx[positions]
+        system, rhs = Q_r[:, rows], sp.csc_matrix(-(Q_r @ known_only))
         rhs.eliminate_zeros()
         active = np.flatnonzero(np.diff(rhs.indptr))  # joints non-zero on the boundary
+        if prior is not None and prior[0][rows].any():
+            # The pull acts on the boundary's joints only: each extra joint costs a
+            # pass over the factor, and a joint absent from the boundary is one the
+            # region's own neighbours do not use.
+            pull = sp.diags(prior[0][rows])
+            only = sp.diags(np.isin(np.arange(n_joints), active).astype(np.float64))
+            system, rhs = system + pull, sp.csc_matrix(rhs + pull @ prior[1][rows] @ only)
         clock.lap("solve")
         if active.size:
-            solve = factorize(Q_r[:, unknown_idx[positions]], solver)
+            solve = factorize(system, solver)
             clock.lap("factorization")
             block = sp.csr_matrix(solve(rhs[:, active]))  # exact zeros dropped
             blocks.append(sp.csr_matrix((block.data, active[block.indices], block.indptr),

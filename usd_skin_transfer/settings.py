@@ -73,6 +73,15 @@ class TransferSettings:
         energy is unit-free. The Dirichlet term dominates at length scales above
         about √(A/λ): 300 means about 6 % of the garment's size. Measured on the
         cases in ``benchmarks/quality.py`` (docs/quality.md).
+    closest_prior : float
+        μ: a soft pull of every inpainted point within D of the body toward its
+        closest-point weights, μ·λ·m_i/mean(m) (m the vertex areas), fading with
+        the distance d as exp(−(d / (w·D))²), shifted to reach zero at D. Points
+        that fail only the angle test (shoe straps, a dress over the thighs) keep
+        near the body's weights; points beyond D are inpainted as before. 0 is the
+        paper's pure inpainting. Measured in docs/quality.md.
+    closest_prior_width : float
+        w above, the falloff of that pull as a fraction of D.
     island_policy : str
         Fallback for garment pieces with no matched vertex; see ``ISLAND_POLICIES``.
     solver : str
@@ -87,6 +96,8 @@ class TransferSettings:
     max_influences: int = 0
     prune: str = "smooth"
     dirichlet_weight: float = 300.0
+    closest_prior: float = 1.0
+    closest_prior_width: float = 0.5
     island_policy: str = "auto"
     solver: str = "auto"
 
@@ -100,6 +111,9 @@ class TransferSettings:
             (self.max_influences >= 0, "max_influences must be >= 0"),
             (self.prune in PRUNE_MODES, f"prune must be one of {PRUNE_MODES}"),
             (self.dirichlet_weight >= 0, "dirichlet_weight must be >= 0"),
+            (self.closest_prior >= 0 and math.isfinite(self.closest_prior), "closest_prior must be >= 0"),
+            (self.closest_prior_width > 0 and math.isfinite(self.closest_prior_width),
+             "closest_prior_width must be a positive finite number"),
             (self.island_policy in ISLAND_POLICIES, f"island_policy must be one of {ISLAND_POLICIES}"),
             (self.solver in SOLVERS, f"solver must be one of {SOLVERS}"),
         )

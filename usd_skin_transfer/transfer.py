@@ -130,6 +130,22 @@ class _Solve:
             self.m["matched"] = ok & self.m["within_distance"]
         return int(flip.sum())
 
+    def _prior(self):
+        """Pull toward the closest-point weights, (n,) strengths and (n,J) targets, or None."""
+        mu = self.settings.closest_prior * self.settings.dirichlet_weight
+        if mu <= 0:
+            return None
+        area = 1.0 / self.Q.normalised_inverse  # vertex areas over the garment's, up to a constant
+        reach = self.settings.closest_prior_width * self.D
+        # The Gaussian, lowered to reach zero at D: only points within D (those the angle
+        # test rejected) are pulled, continuously, and points beyond D bring no joints
+        # into the solve (each joint costs a pass over the factor).
+        floor = np.exp(-(self.D / reach) ** 2)
+        fade = np.maximum(np.exp(-self.m["sq_dist"] / (reach * reach)) - floor, 0.0) / (1.0 - floor)
+        strength = mu * area / area.mean() * fade
+        strength[self.mask] = 0.0  # points the artist forced to be inpainted are never pulled to a copy
+        return strength, self.m["weights"]
+
     def pieces(self):
         """Vertex ids of every piece, (count,) list of int arrays, grouped in one sort."""
         order = np.argsort(self.labels, kind="stable")
@@ -162,7 +178,7 @@ class _Solve:
             started = time.perf_counter()
             self.Q = inpainting.InpaintingOperator(self.V, self.F, self.settings.dirichlet_weight)
             self.timings["laplacian"] = time.perf_counter() - started
-        X = inpainting.inpaint(self.Q, self.W, unknown, self.settings.solver, self.timings)
+        X = inpainting.inpaint(self.Q, self.W, unknown, self.settings.solver, self.timings, self._prior())
         rows = np.flatnonzero(unknown)
         self.W = _set_rows(self.W, rows, X)
         self.known[rows] = True
@@ -222,8 +238,10 @@ def transfer_weights(V_body, F_body, W_body, V_garment, F_garment, settings=None
     started = time.perf_counter()
     diag = cleanup.bounding_diagonal(V)
     scale = diag if diag > 0 else cleanup.bounding_diagonal(body.V)
-    D = settings.max_distance_ratio * scale
     rep, welded = cleanup.weld_map(V, TOLERANCES.merge * scale)
+    # D from the welded points: duplicated points would tilt the principal axes.
+    welded_diag = cleanup.bounding_diagonal(V[welded]) if welded.size < len(V) else diag
+    D = settings.max_distance_ratio * (welded_diag if welded_diag > 0 else scale)
     mask = np.zeros(len(welded), dtype=bool)
     if inpaint_mask is not None:
         inpaint_mask = np.asarray(inpaint_mask, dtype=bool)
