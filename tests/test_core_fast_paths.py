@@ -179,3 +179,18 @@ def test_region_solve_with_a_closest_point_pull_matches_dense_solve(solver):
     A = Qd[np.ix_(u, u)] + np.diag(p[u])
     dense = np.linalg.solve(A, -Qd[np.ix_(u, k)] @ W.toarray()[k] + p[u, None] * C[u])
     assert np.allclose(X, dense, atol=1e-8)
+
+
+@pytest.mark.parametrize("fraction", [0.0, 1.0])  # always the dense solve / always the sparse one
+def test_sparse_and_dense_right_hand_sides_solve_alike(fraction, monkeypatch):
+    if not inpainting.cholmod_available():
+        pytest.skip("kvxopt not installed")
+    monkeypatch.setattr(inpainting, "_SPARSE_RHS_FRACTION", fraction)
+    V, F = grid_tube(16, 12, 1.0, 2.0)
+    Q = inpainting.inpainting_operator(V, F, 300.0)
+    W = sp.csr_matrix(np.random.default_rng(5).random((len(V), 3)))
+    unknown = (V[:, 1] > 0.5) & (V[:, 1] < 1.5)
+    X = inpainting.inpaint(Q, W, unknown, "cholmod").toarray()
+    u, k = np.flatnonzero(unknown), np.flatnonzero(~unknown)
+    Qd = Q.toarray()
+    assert np.allclose(X, np.linalg.solve(Qd[np.ix_(u, u)], -Qd[np.ix_(u, k)] @ W.toarray()[k]), atol=1e-8)

@@ -33,6 +33,10 @@ except ImportError:  # pragma: no cover - exercised only where kvxopt is missing
 # Regions smaller than this are batched into one factorisation: a factorisation
 # has a fixed cost that dominates for the many tiny regions of folds and patches.
 _BATCH_REGION_SIZE = 256
+# Right-hand sides fuller than this go to the dense solve: on a 324k-row region
+# with 15 columns CHOLMOD's sparse solve takes 0.8 s at 1 % fill, 2.2 s at 5 %,
+# 6 s at 10 % and minutes when full, against 1.6 s for the dense one.
+_SPARSE_RHS_FRACTION = 0.03
 
 
 class InpaintingOperator:
@@ -153,12 +157,13 @@ def _factor_cholmod(A):
     _cholmod.numeric(S, factor)
 
     def solve(B):
-        if not sp.issparse(B):
-            rhs = _kv_matrix(np.asfortranarray(B, dtype=np.float64))
+        if not sp.issparse(B) or B.nnz > _SPARSE_RHS_FRACTION * B.shape[0] * max(B.shape[1], 1):
+            rhs = _kv_matrix(np.asfortranarray(B.toarray() if sp.issparse(B) else B, dtype=np.float64))
             _cholmod.solve(factor, rhs)
             return np.array(rhs)
         # kvxopt's dense solve loops over the columns (one pass over L each);
-        # CHOLMOD's sparse solve takes them in blocks, and B is sparse anyway.
+        # CHOLMOD's sparse solve takes them in blocks and skips what a sparse B
+        # does not reach, but its cost climbs steeply with B's fill.
         colptr, rowind, values = (np.asarray(a).ravel() for a in _cholmod.spsolve(factor, _kv_sparse(B)).CCS)
         return sp.csc_matrix((values, rowind, colptr), shape=B.shape).toarray()
 
