@@ -59,7 +59,7 @@ def test_compiled_orientation_equals_bfs_orient(seed, monkeypatch):
     F = scrambled_faces(seed)
     assert np.array_equal(cleanup.oriented_faces(F), igl.bfs_orient(F)[0])
     python = kernels.winding_flips(F, int(F.max()) + 1)  # the uncompiled twin
-    numpy_flips = cleanup._winding_flips(F)[0]
+    numpy_flips = cleanup._winding_flips(F)
     if python[0] < 0:
         assert numpy_flips is None
     else:
@@ -72,12 +72,12 @@ def test_compiled_orientation_declines_where_parity_is_undefined(monkeypatch):
     assert cleanup._compiled_flips(F) is None
     assert np.array_equal(cleanup.oriented_faces(F), igl.bfs_orient(F)[0])
     doubled = np.array([[0, 1, 2], [0, 2, 1], [1, 0, 3]])  # the same three points twice
-    assert cleanup._compiled_flips(doubled) is None and cleanup._winding_flips(doubled)[0] is None
+    assert cleanup._compiled_flips(doubled) is None and cleanup._winding_flips(doubled) is None
 
 
 def test_oriented_faces_fall_back_where_parity_is_undefined():
     F = moebius()
-    assert cleanup._winding_flips(F)[0] is None
+    assert cleanup._winding_flips(F) is None
     assert np.array_equal(cleanup.oriented_faces(F), igl.bfs_orient(F)[0])
 
 

@@ -136,7 +136,7 @@ def oriented_faces(F):
     compiled = len(F) >= kernels.THRESHOLDS.orientation_faces or kernels.numba_loaded()
     if not compiled and _consistently_wound(F):  # the compiled search is cheaper than this test
         return F
-    flip = _compiled_flips(F) if compiled else _winding_flips(F)[0]
+    flip = _compiled_flips(F) if compiled else _winding_flips(F)
     if flip is not None and not flip.any():
         return F
     if flip is None:  # a case where bfs_orient's visiting order matters: let it decide
@@ -171,7 +171,7 @@ def _compiled_flips(F):
 
 
 def _winding_flips(F):
-    """Which faces to reverse, and their patches; None where parity is not defined.
+    """Which faces to reverse ((m,) bool array); None where parity is not defined.
 
     A patch is orientable when its faces split into two classes such that
     faces across each shared edge agree; the class of the first face keeps its
@@ -183,7 +183,7 @@ def _winding_flips(F):
     tail = np.concatenate([F[:, 1], F[:, 2], F[:, 0]])
     head = np.concatenate([F[:, 2], F[:, 0], F[:, 1]])
     if np.any(tail == head):
-        return None, None
+        return None
     lo, hi = np.minimum(tail, head), np.maximum(tail, head)
     key = lo * (int(F.max()) + 1) + hi
     order = np.argsort(key, kind="stable")  # radix sort: the cheapest grouping of edges
@@ -199,18 +199,16 @@ def _winding_flips(F):
     total = F.sum(axis=1)
     suspect = total[f1] == total[f2]
     if np.any(np.all(np.sort(F[f1[suspect]], axis=1) == np.sort(F[f2[suspect]], axis=1), axis=1)):
-        return None, None
+        return None
     i = np.concatenate([f1, f1 + m])
     j = np.concatenate([np.where(same_way, f2 + m, f2), np.where(same_way, f2, f2 + m)])
     cover = sp.coo_matrix((np.ones(i.size, dtype=np.int8), (i, j)), shape=(2 * m, 2 * m))
     _, side = csgraph.connected_components(cover, directed=False)
     if np.any(side[:m] == side[m:]):
-        return None, None  # a non-orientable patch
-    # Components are numbered by their lowest node, so the pair {f, f'} of a patch
-    # is named by its seed's side, in the order of the patches' lowest faces.
-    seed_side = np.minimum(side[:m], side[m:])
-    patch, _ = _dense_ranks(seed_side, np.ones(m, dtype=bool))
-    return side[m:] < side[:m], patch
+        return None  # a non-orientable patch
+    # Components are numbered by their lowest node: a patch's lowest face f has
+    # side[f] < side[f'], and keeps its winding.
+    return side[m:] < side[:m]
 
 
 def vertex_components(F, n):
