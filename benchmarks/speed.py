@@ -80,7 +80,8 @@ def child(variant, case_path, warmup, save_path):
             from usd_skin_transfer import kernels
             with kernels.compiled_everywhere():
                 _run(variant, *small)
-        _run(variant, *small)
+        else:
+            _run(variant, *small)
     warmup_seconds = time.perf_counter() - started
     started = time.perf_counter()
     W, matched, timings = _run(variant, *case)
