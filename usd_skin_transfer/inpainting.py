@@ -213,12 +213,11 @@ def inpaint(Q, known_weights, unknown, solver="auto", timings=None, prior=None):
         rhs.eliminate_zeros()
         active = np.flatnonzero(np.diff(rhs.indptr))  # joints non-zero on the boundary
         if prior is not None and prior[0][rows].any():
-            # The pull acts on the boundary's joints only: each extra joint costs a
-            # pass over the factor, and a joint absent from the boundary is one the
-            # region's own neighbours do not use.
+            # The pull acts on the boundary's joints only (the solve below takes
+            # those columns): each extra joint costs a pass over the factor, and a
+            # joint absent from the boundary is one the region's own neighbours do not use.
             pull = sp.diags(prior[0][rows])
-            only = sp.diags(np.isin(np.arange(n_joints), active).astype(np.float64))
-            system, rhs = system + pull, sp.csc_matrix(rhs + pull @ prior[1][rows] @ only)
+            system, rhs = system + pull, sp.csc_matrix(rhs + pull @ prior[1][rows])
         clock.lap("solve")
         if active.size:
             solve = factorize(system, solver)
