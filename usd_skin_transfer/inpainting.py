@@ -15,13 +15,14 @@ region's boundary (a zero right-hand side has the zero solution).
 
 import logging
 import time
+from concurrent import futures
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
 
-from . import kernels, laplacian
+from . import kernels, laplacian, native_cholmod
 
 log = logging.getLogger(__name__)
 
@@ -37,6 +38,8 @@ _BATCH_REGION_SIZE = 256
 # with 15 columns CHOLMOD's sparse solve takes 0.8 s at 1 % fill, 2.2 s at 5 %,
 # 6 s at 10 % and minutes when full, against 1.6 s for the dense one.
 _SPARSE_RHS_FRACTION = 0.03
+# The big region factors on one core while the other takes the small ones.
+_FACTOR_THREADS = 2
 
 
 class InpaintingOperator:
@@ -129,7 +132,7 @@ def factorize(A, solver="auto"):
     if solver == "cholmod":
         if _cholmod is None:
             raise RuntimeError("solver 'cholmod' needs kvxopt (pip install kvxopt)")
-        return _factor_cholmod(A)
+        return native_cholmod.Factor(A).solve if native_cholmod.available() else _factor_cholmod(A)
     lu = spla.splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A", options={"SymmetricMode": True})
     return lambda B: lu.solve(B.toarray() if sp.issparse(B) else np.asarray(B, dtype=np.float64))
 
@@ -188,7 +191,9 @@ def inpaint(Q, known_weights, unknown, solver="auto", timings=None, prior=None):
     solver : str
     timings : dict, optional
         Accumulates seconds under ``"laplacian"`` (the unknown rows of Q),
-        ``"factorization"`` and ``"solve"`` (right-hand sides, solves, scatter).
+        ``"factorization"`` (waiting for the factorisations, which run beside
+        the right-hand sides where the backend allows) and ``"solve"``
+        (right-hand sides, solves, scatter).
     prior : tuple, optional
         ``(p, C)``: (n,) non-negative strengths and (n,J) csr target weights.
 
@@ -206,27 +211,23 @@ def inpaint(Q, known_weights, unknown, solver="auto", timings=None, prior=None):
     regions = _region_positions(Q_u[:, unknown_idx]) if unknown_idx.size else []
     clock.lap("laplacian")
     blocks, placed = [], []
-    for positions in regions:
-        Q_r = Q_u[positions]
-        rows = unknown_idx[positions]
-        system, rhs = Q_r[:, rows], sp.csc_matrix(-(Q_r @ known_only))
-        rhs.eliminate_zeros()
-        active = np.flatnonzero(np.diff(rhs.indptr))  # joints non-zero on the boundary
-        if prior is not None and prior[0][rows].any():
-            # The pull acts on the boundary's joints only (the solve below takes
-            # those columns): each extra joint costs a pass over the factor, and a
-            # joint absent from the boundary is one the region's own neighbours do not use.
-            pull = sp.diags(prior[0][rows])
-            system, rhs = system + pull, sp.csc_matrix(rhs + pull @ prior[1][rows])
+    with _factor_pool(solver) as pool:
+        # Largest region first: its factorisation is the critical path, and the
+        # other regions' right-hand sides are built while it runs.
+        pending = []
+        for positions in sorted(regions, key=len, reverse=True):
+            system, rhs, active = _region_system(Q_u[positions], unknown_idx[positions], known_only, prior)
+            if active.size:
+                pending.append((positions, active, rhs, pool.submit(factorize, system, solver)))
         clock.lap("solve")
-        if active.size:
-            solve = factorize(system, solver)
+        for positions, active, rhs, factor in pending:
+            solve = factor.result()
             clock.lap("factorization")
             block = sp.csr_matrix(solve(rhs[:, active]))  # exact zeros dropped
             blocks.append(sp.csr_matrix((block.data, active[block.indices], block.indptr),
                                         shape=(positions.size, n_joints)))
             placed.append(positions)
-        clock.lap("solve")
+            clock.lap("solve")
     X = sp.csr_matrix((unknown_idx.size, n_joints))
     if blocks:  # every row is in one region: rows of the stacked blocks, back in position order
         solved = np.zeros(unknown_idx.size, dtype=bool)
@@ -237,6 +238,48 @@ def inpaint(Q, known_weights, unknown, solver="auto", timings=None, prior=None):
         where[np.concatenate([order, np.flatnonzero(~solved)])] = np.arange(unknown_idx.size)
         X = stacked[where]
     return X
+
+
+def _region_system(Q_r, rows, known_only, prior):
+    """System, right-hand side (csc) and the joints non-zero on the boundary of one region."""
+    system, rhs = Q_r[:, rows], sp.csc_matrix(-(Q_r @ known_only))
+    rhs.eliminate_zeros()
+    active = np.flatnonzero(np.diff(rhs.indptr))
+    if prior is not None and prior[0][rows].any():
+        # The pull acts on the boundary's joints only (the solve takes those
+        # columns): each extra joint costs a pass over the factor, and a joint
+        # absent from the boundary is one the region's own neighbours do not use.
+        pull = sp.diags(prior[0][rows])
+        system, rhs = system + pull, sp.csc_matrix(rhs + pull @ prior[1][rows])
+    return system, rhs, active
+
+
+class _Inline:
+    """A stand-in executor that runs each call at once (for backends holding the GIL)."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def submit(self, fn, *args):
+        future = futures.Future()
+        try:
+            future.set_result(fn(*args))
+        except BaseException as error:  # re-raised by result(), as a pool would
+            future.set_exception(error)
+        return future
+
+
+def _factor_pool(solver):
+    """Two factorisation threads where CHOLMOD is called directly (it releases the GIL).
+
+    kvxopt's API shares one global CHOLMOD workspace and scipy's SuperLU holds
+    the GIL, so those factor inline.
+    """
+    native = solver in ("auto", "cholmod") and native_cholmod.available()
+    return futures.ThreadPoolExecutor(max_workers=_FACTOR_THREADS) if native else _Inline()
 
 
 class _Clock:
