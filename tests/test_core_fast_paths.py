@@ -185,6 +185,7 @@ def test_region_solve_with_a_closest_point_pull_matches_dense_solve(solver):
 def test_sparse_and_dense_right_hand_sides_solve_alike(fraction, monkeypatch):
     if not inpainting.cholmod_available():
         pytest.skip("kvxopt not installed")
+    monkeypatch.setattr(inpainting.native_cholmod, "available", lambda: False)  # kvxopt's own API
     monkeypatch.setattr(inpainting, "_SPARSE_RHS_FRACTION", fraction)
     V, F = grid_tube(16, 12, 1.0, 2.0)
     Q = inpainting.inpainting_operator(V, F, 300.0)
