@@ -1,6 +1,7 @@
 """CHOLMOD called directly against scipy's solve and kvxopt's own API."""
 
 import threading
+from concurrent import futures
 
 import numpy as np
 import pytest
@@ -76,9 +77,11 @@ def test_inpainting_direct_kvxopt_api_and_scipy_agree(with_prior, monkeypatch):
     prior = (np.where(V[:, 1] < 0.9, 50.0, 0.0), sp.csr_matrix(W.toarray()[:, ::-1])) if with_prior else None
     # A second region, so the pool has two factorisations in flight.
     unknown = unknown | (V[:, 1] > 1.8)
+    monkeypatch.setattr(inpainting, "_PARALLEL_ROWS", 0)
+    assert isinstance(inpainting._factor_pool("cholmod", unknown.sum()), futures.ThreadPoolExecutor)
     direct = inpainting.inpaint(Q, W, unknown, "cholmod", prior=prior).toarray()
     splu = inpainting.inpaint(Q, W, unknown, "scipy", prior=prior).toarray()
     monkeypatch.setattr(native_cholmod, "available", lambda: False)
-    assert isinstance(inpainting._factor_pool("cholmod"), inpainting._Inline)
+    assert isinstance(inpainting._factor_pool("cholmod", 10**9), inpainting._Inline)
     api = inpainting.inpaint(Q, W, unknown, "cholmod", prior=prior).toarray()
     assert np.allclose(direct, api, rtol=0, atol=1e-10) and np.allclose(direct, splu, rtol=0, atol=1e-8)

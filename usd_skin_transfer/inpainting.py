@@ -38,8 +38,10 @@ _BATCH_REGION_SIZE = 256
 # with 15 columns CHOLMOD's sparse solve takes 0.8 s at 1 % fill, 2.2 s at 5 %,
 # 6 s at 10 % and minutes when full, against 1.6 s for the dense one.
 _SPARSE_RHS_FRACTION = 0.03
-# The big region factors on one core while the other takes the small ones.
+# The big region factors on one core while the other takes the small ones,
+# from this many unknown rows; below it a thread's workspace costs more than it saves.
 _FACTOR_THREADS = 2
+_PARALLEL_ROWS = 100_000
 
 
 class InpaintingOperator:
@@ -211,7 +213,7 @@ def inpaint(Q, known_weights, unknown, solver="auto", timings=None, prior=None):
     regions = _region_positions(Q_u[:, unknown_idx]) if unknown_idx.size else []
     clock.lap("laplacian")
     blocks, placed = [], []
-    with _factor_pool(solver) as pool:
+    with _factor_pool(solver, unknown_idx.size) as pool:
         # Largest region first: its factorisation is the critical path, and the
         # other regions' right-hand sides are built while it runs.
         pending = []
@@ -272,14 +274,15 @@ class _Inline:
         return future
 
 
-def _factor_pool(solver):
-    """Two factorisation threads where CHOLMOD is called directly (it releases the GIL).
+def _factor_pool(solver, n_unknown):
+    """Two factorisation threads for large solves where CHOLMOD is called directly (it releases the GIL).
 
     kvxopt's API shares one global CHOLMOD workspace and scipy's SuperLU holds
     the GIL, so those factor inline.
     """
     native = solver in ("auto", "cholmod") and native_cholmod.available()
-    return futures.ThreadPoolExecutor(max_workers=_FACTOR_THREADS) if native else _Inline()
+    parallel = native and n_unknown >= _PARALLEL_ROWS
+    return futures.ThreadPoolExecutor(max_workers=_FACTOR_THREADS) if parallel else _Inline()
 
 
 class _Clock:

@@ -51,8 +51,7 @@ def vertex_normals(V, F):
 
 def _face_normal_sums(V, F):
     """Per-point sums of face normals (n,3) and of their lengths (n,), in numpy."""
-    P = V[F]
-    face_n = np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0])  # length = 2·area: area weighting
+    face_n = _face_normals(V, F)
     face_len = np.linalg.norm(face_n, axis=1)
     # bincount adds in input order, corner 0 of every face first: the sums of
     # np.add.at corner by corner, bit for bit, at a fraction of its cost.
@@ -61,8 +60,22 @@ def _face_normal_sums(V, F):
     return N, np.bincount(corners, np.tile(face_len, 3), len(V)).astype(float)
 
 
+def _face_normals(V, F):
+    """(m,3) unnormalised face normals, length 2·area (area weighting); no (m,3,3) gather."""
+    first = V[F[:, 0]]
+    return np.cross(V[F[:, 1]] - first, V[F[:, 2]] - first)
+
+
 def _as_sparse_weights(W, n):
-    W = sp.csr_matrix(W, dtype=np.float64, copy=True)
+    if sp.issparse(W):
+        W = sp.csr_matrix(W, dtype=np.float64, copy=True)
+    else:  # straight from the non-zeros: a dense copy would double the peak for a small garment
+        W = np.asarray(W)
+        if W.ndim != 2:
+            raise InputError(f"body weights must be (n,J), got shape {W.shape}")
+        rows, cols = np.nonzero(W)  # row-major: already csr order
+        indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=W.shape[0]))])
+        W = sp.csr_matrix((W[rows, cols].astype(np.float64), cols.astype(np.int32), indptr), shape=W.shape)
     W.sum_duplicates()  # canonical: the compiled blend reads each row's entries once, in column order
     if W.shape[0] != n:
         raise InputError(f"body weights have {W.shape[0]} rows for {n} body points")

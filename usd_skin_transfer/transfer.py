@@ -97,7 +97,7 @@ class _Solve:
     """State of one garment's solve on the welded mesh (internal)."""
 
     def __init__(self, body, V, F, settings, max_distance, mask):
-        self.body, self.V, self.F, self.settings, self.D = body, V, F, settings, max_distance
+        self.V, self.F, self.settings, self.D = V, F, settings, max_distance
         self.timings = {}
         _stage("closest point")
         started = time.perf_counter()
@@ -233,6 +233,7 @@ def transfer_weights(V_body, F_body, W_body, V_garment, F_garment, settings=None
     result : TransferResult
     """
     settings = settings or DEFAULT_SETTINGS
+    own_body = body is None
     body = body if body is not None else BodySurface(V_body, F_body, W_body)
     V, F = _validate_garment(V_garment, F_garment)
     started = time.perf_counter()
@@ -248,7 +249,10 @@ def transfer_weights(V_body, F_body, W_body, V_garment, F_garment, settings=None
         if inpaint_mask.shape != (len(V),):
             raise InputError(f"inpaint mask has shape {inpaint_mask.shape} for {len(V)} points")
         np.logical_or.at(mask, rep, inpaint_mask)
+    K = settings.max_influences or body.max_influences
     state = _Solve(body, V[welded], cleanup.solve_faces(F, rep), settings, D, mask)
+    if own_body:  # nothing reads it after the match; its search tree would sit under the smoothing's peak
+        body = None
     islands.anchor_unmatched_pieces(state)
     _unreferenced_weights(state)
     _stage("smoothing")
@@ -259,7 +263,6 @@ def transfer_weights(V_body, F_body, W_body, V_garment, F_garment, settings=None
     state.timings["smoothing"] = time.perf_counter() - t0
     _stage("influences")
     t0 = time.perf_counter()
-    K = settings.max_influences or body.max_influences
     W = influences.limit_influences(W, K, settings.prune)
     W = _repair_empty_rows(W, state.m["weights"], K)
     state.timings["influences"] = time.perf_counter() - t0
