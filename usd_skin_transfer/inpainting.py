@@ -67,15 +67,20 @@ class InpaintingOperator:
 
     def rows(self, idx):
         """Rows ``idx`` ((r,) int array) of Q as an (r,n) csr matrix."""
-        L_rows = self.L[idx]
-        # L_rows @ diag(m) scales each stored entry by its column's m: the same
-        # single product per entry as the sparse product, without it.
-        scaled = sp.csr_matrix((L_rows.data * self.normalised_inverse[L_rows.indices], L_rows.indices,
-                                L_rows.indptr), shape=L_rows.shape)
-        Q = scaled @ self.L
-        if self.dirichlet_weight:
-            Q = Q - self.dirichlet_weight * L_rows
-        return Q.tocsr()
+        # Q = L (M̃⁻¹L − λI): one sparse product, no subtraction pass over its result.
+        return (self.L[idx] @ self._right_factor()).tocsr()
+
+    def _right_factor(self):
+        """M̃⁻¹L − λI as csr: L's rows scaled in place of a diagonal product."""
+        L = self.L
+        rows = np.repeat(np.arange(L.shape[0]), np.diff(L.indptr))
+        data = L.data * self.normalised_inverse[rows]
+        diagonal = np.flatnonzero(L.indices == rows)
+        if self.dirichlet_weight and diagonal.size < np.count_nonzero(np.diff(L.indptr)):
+            return sp.csr_matrix((data, L.indices, L.indptr), shape=L.shape) - self.dirichlet_weight * sp.identity(
+                L.shape[0], format="csr")
+        data[diagonal] -= self.dirichlet_weight  # a row with no entries has no column in L either
+        return sp.csr_matrix((data, L.indices, L.indptr), shape=L.shape)
 
 
 def inpainting_operator(V, F, dirichlet_weight):
@@ -219,9 +224,10 @@ def inpaint(Q, known_weights, unknown, solver="auto", timings=None, prior=None):
         pending = []
         for positions in sorted(regions, key=len, reverse=True):
             system, rhs, active = _region_system(Q_u[positions], unknown_idx[positions], known_only, prior)
+            clock.lap("solve")
             if active.size:
                 pending.append((positions, active, rhs, pool.submit(factorize, system, solver)))
-        clock.lap("solve")
+                clock.lap("factorization")  # inline: the factorisation itself; pooled: nothing yet
         for positions, active, rhs, factor in pending:
             solve = factor.result()
             clock.lap("factorization")
