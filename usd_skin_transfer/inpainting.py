@@ -231,9 +231,7 @@ def inpaint(Q, known_weights, unknown, solver="auto", timings=None, prior=None):
         for positions, active, rhs, factor in pending:
             solve = factor.result()
             clock.lap("factorization")
-            block = sp.csr_matrix(solve(rhs[:, active]))  # exact zeros dropped
-            blocks.append(sp.csr_matrix((block.data, active[block.indices], block.indptr),
-                                        shape=(positions.size, n_joints)))
+            blocks.append(_dense_rows_as_csr(solve(rhs[:, active]), active, n_joints))
             placed.append(positions)
             clock.lap("solve")
     X = sp.csr_matrix((unknown_idx.size, n_joints))
@@ -246,6 +244,20 @@ def inpaint(Q, known_weights, unknown, solver="auto", timings=None, prior=None):
         where[np.concatenate([order, np.flatnonzero(~solved)])] = np.arange(unknown_idx.size)
         X = stacked[where]
     return X
+
+
+def _dense_rows_as_csr(X, columns, n_columns):
+    """(r,a) dense rows on ``columns`` as an (r,n_columns) csr matrix, exact zeros dropped.
+
+    Built straight from the row-major values: a solved block is nearly full, so
+    this skips the scan for non-zeros that a dense-to-sparse conversion makes.
+    """
+    r, a = X.shape
+    index = np.int32 if r * a < np.iinfo(np.int32).max else np.int64
+    M = sp.csr_matrix((np.ascontiguousarray(X).ravel(), np.tile(columns.astype(index), r),
+                       np.arange(0, r * a + 1, a, dtype=index)), shape=(r, n_columns))
+    M.eliminate_zeros()
+    return M
 
 
 def _region_system(Q_r, rows, known_only, prior):
