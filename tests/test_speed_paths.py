@@ -8,7 +8,7 @@ import pytest
 import scipy.sparse as sp
 
 from meshes import body_and_garment, grid_tube
-from usd_skin_transfer import cleanup, influences, inpainting, kernels, laplacian, smoothing
+from usd_skin_transfer import cleanup, influences, inpainting, kernels, laplacian, neighbourhood, smoothing, transfer_weights
 from usd_skin_transfer.matching import vertex_normals
 
 
@@ -229,6 +229,35 @@ def test_smoothing_region_equals_full_dijkstra():
     dist = sp.csgraph.dijkstra(graph, indices=np.flatnonzero(seeds), min_only=True)
     for D in (0.02, 0.05, 0.2):
         assert np.array_equal(smoothing.smoothing_region(V, F, seeds, D), seeds | (dist <= D))
+
+
+@pytest.mark.parametrize("background", [True, False])
+def test_smoothing_regions_solve_by_solve_equal_one_region_of_all_seeds(background):
+    _, _, _, V, F = body_and_garment()
+    first, second = V[:, 1] < 0.3, (V[:, 1] > 0.6) & (V[:, 0] > 0)
+    regions = neighbourhood.SmoothingRegions(V, F, 0.05, background)
+    regions.add(first)
+    regions.add(second)
+    A, region = regions.result()
+    assert (A != smoothing.adjacency(F, len(V))).nnz == 0
+    assert np.array_equal(region, smoothing.smoothing_region(V, F, first | second, 0.05))
+    assert region[second].all() and region.sum() > (first | second).sum()
+
+
+def test_whole_pipeline_with_the_region_found_beside_the_solve(monkeypatch):
+    case = body_and_garment()
+    plain = transfer_weights(*case)
+    expected = plain.weights_csr
+    assert plain.inpainted.any() and plain.smoothed.any()
+    monkeypatch.setattr(neighbourhood.SmoothingRegions, "__init__", _background_regions)
+    assert abs(transfer_weights(*case).weights_csr - expected).max() == 0.0
+
+
+_plain_init = neighbourhood.SmoothingRegions.__init__
+
+
+def _background_regions(self, V, F, max_distance, background):
+    _plain_init(self, V, F, max_distance, True)
 
 
 @pytest.mark.parametrize("seed", range(4))

@@ -1,7 +1,7 @@
 """Smoothing of the inpainted region and its neighbourhood (step 3 of the paper).
 
-The region is every inpainted vertex plus every vertex within geodesic
-(edge-path) distance D of one; the sweeps are in-place Gauss-Seidel in vertex
+The region (:mod:`.neighbourhood`) is every inpainted vertex plus every vertex
+within geodesic (edge-path) distance D of one; the sweeps are in-place Gauss-Seidel in vertex
 order, ``w_i ← (1 − s)·w_i + s·mean(w_j, j ∈ 1-ring)``, compiled with numba
 (small regions: one scipy triangular solve per sweep, the same iteration).
 Only the rows touched (region and its 1-ring) and the joints non-zero there
@@ -13,102 +13,11 @@ import logging
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spsla
-from scipy.sparse import csgraph
 
 from . import kernels
+from .neighbourhood import adjacency, edge_lengths, smoothing_region  # noqa: F401  (their home before)
 
 log = logging.getLogger(__name__)
-
-
-def adjacency(F, n):
-    """Unweighted vertex adjacency of a triangle mesh.
-
-    Parameters
-    ----------
-    F : (m,3) int array
-    n : int
-        Number of vertices.
-
-    Returns
-    -------
-    A : (n,n) scipy.sparse.csr_matrix
-        1 where two vertices share an edge, symmetric, zero diagonal.
-    """
-    F = np.asarray(F, dtype=np.int64).reshape(-1, 3)
-    if kernels.worth_it(len(F)):
-        indptr, indices = kernels.compiled(kernels.vertex_adjacency)(np.ascontiguousarray(F), n)
-        return sp.csr_matrix((np.ones(indices.size), indices, indptr), shape=(n, n))
-    tail, head = np.concatenate([F[:, 0], F[:, 1], F[:, 2]]), np.concatenate([F[:, 1], F[:, 2], F[:, 0]])
-    lo, hi = np.minimum(tail, head), np.maximum(tail, head)
-    # A radix sort of integer edge keys gives each edge once, sorted (the upper
-    # triangle in canonical CSR); adding its transpose (a counting-sort
-    # transpose and a linear merge) fills in the lower one without a second sort.
-    edges = _sorted_unique((lo * n + hi)[lo != hi])  # collapsed faces: no self loops
-    lo, hi = np.divmod(edges, n)
-    indptr = np.concatenate([[0], np.cumsum(np.bincount(lo, minlength=n))])
-    upper = sp.csr_matrix((np.ones(edges.size), hi.astype(np.int32), indptr), shape=(n, n))
-    return (upper + upper.T).tocsr()
-
-
-def _sorted_unique(keys):
-    keys = np.sort(keys, kind="stable")
-    return keys[np.concatenate([keys[:1] == keys[:1], keys[1:] != keys[:-1]])]
-
-
-def smoothing_region(V, F, seeds, max_distance, adjacency_matrix=None):
-    """Vertices within edge-path distance ``max_distance`` of any seed.
-
-    Parameters
-    ----------
-    V : (n,3) float array
-    F : (m,3) int array
-    seeds : (n,) bool array
-        Inpainted vertices.
-    max_distance : float
-    adjacency_matrix : (n,n) scipy.sparse.csr_matrix, optional
-        :func:`adjacency` of ``F``, when the caller already has it.
-
-    Returns
-    -------
-    region : (n,) bool array, a superset of ``seeds``
-    """
-    region = seeds.copy()
-    if not seeds.any() or max_distance <= 0:
-        return region
-    A = adjacency(F, len(V)) if adjacency_matrix is None else adjacency_matrix
-    lengths = edge_lengths(V, A)
-    # Zero-length edges (duplicated points) would be dropped as "no edge" by csgraph.
-    graph = sp.csr_matrix((np.maximum(lengths, 1e-300), A.indices, A.indptr), shape=A.shape)
-    dist = csgraph.dijkstra(graph, indices=np.flatnonzero(seeds), min_only=True, limit=max_distance)
-    region |= np.isfinite(dist)
-    return region
-
-
-def edge_lengths(V, A):
-    """Length of every stored edge of ``A``, in its CSR order.
-
-    Parameters
-    ----------
-    V : (n,3) float array
-    A : (n,n) scipy.sparse.csr_matrix
-
-    Returns
-    -------
-    lengths : (nnz,) float64 array
-    """
-    # Per coordinate on contiguous columns, the row side repeated rather than
-    # gathered: the sums of np.linalg.norm(V[i] - V[j], axis=1) in its order
-    # (x² + y², then + z²), bit for bit, without (nnz,3) strided temporaries.
-    if kernels.worth_it(A.nnz):
-        return kernels.compiled(kernels.csr_edge_lengths)(np.ascontiguousarray(V, dtype=np.float64), A.indptr,
-                                                          A.indices)
-    counts = np.diff(A.indptr)
-    squared = np.zeros(A.indices.size)
-    for d in range(3):
-        x = np.ascontiguousarray(V[:, d], dtype=np.float64)
-        delta = np.repeat(x, counts) - x[A.indices]
-        squared += delta * delta
-    return np.sqrt(squared)
 
 
 def gauss_seidel_python(W, order, indptr, indices, steps, strength):

@@ -12,7 +12,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
-from . import cleanup, influences, inpainting, islands, smoothing
+from . import cleanup, influences, inpainting, islands, kernels, neighbourhood, smoothing
 from .errors import InputError
 from .matching import BodySurface, angle_ok, match, vertex_normals
 from .settings import DEFAULT_SETTINGS, TOLERANCES
@@ -115,6 +115,8 @@ class _Solve:
         self.W = sp.diags(self.known.astype(np.float64)) @ self.m["weights"]
         self.reports = {}
         self.pending = []
+        # Large meshes find the smoothing region beside the factorisation.
+        self.regions = neighbourhood.SmoothingRegions(V, F, max_distance, kernels.worth_it(len(F)))
 
     def _orient_pieces(self, normals):
         # A piece whose near-body normals mostly oppose the body's was wound inwards.
@@ -178,6 +180,7 @@ class _Solve:
             started = time.perf_counter()
             self.Q = inpainting.InpaintingOperator(self.V, self.F, self.settings.dirichlet_weight)
             self.timings["laplacian"] = time.perf_counter() - started
+        self.regions.add(unknown)
         X = inpainting.inpaint(self.Q, self.W, unknown, self.settings.solver, self.timings, self._prior())
         rows = np.flatnonzero(unknown)
         self.W = _set_rows(self.W, rows, X)
@@ -257,8 +260,8 @@ def transfer_weights(V_body, F_body, W_body, V_garment, F_garment, settings=None
     _unreferenced_weights(state)
     _stage("smoothing")
     t0 = time.perf_counter()
-    A = smoothing.adjacency(state.F, len(state.V))
-    region = smoothing.smoothing_region(state.V, state.F, state.inpainted, D, adjacency_matrix=A) & (state.labels >= 0)
+    A, region = state.regions.result()
+    region &= state.labels >= 0
     W = smoothing.smooth(state.W, state.F, region, settings.smooth_steps, settings.smooth_strength, adjacency_matrix=A)
     state.timings["smoothing"] = time.perf_counter() - t0
     _stage("influences")
