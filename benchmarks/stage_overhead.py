@@ -8,7 +8,9 @@ by side and alternating in one process:
 * stage:  ``transfer_stage(stage, output=overlay)``: discovery, reading, the same
   transfer, authoring, UsdSkel/UsdValidation verification and the atomic save.
 
-Prints both medians and the overhead ratio (target: stage ≤ 1.2 × arrays).
+Prints both medians and the overhead ratio (target: stage ≤ 1.2 × arrays), and
+what USD alone takes to open the input and save the overlay, so the rest (our
+discovery, reading, authoring, verification) shows on its own.
 
     python benchmarks/stage_overhead.py --sizes 50k,200k --repeat 3 --formats usdc usda
 """
@@ -27,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import synthetic  # noqa: E402
 from usd_skin_transfer import transfer_stage, transfer_weights  # noqa: E402
-from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt  # noqa: E402
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt  # noqa: E402
 
 
 def _mesh(stage, path, V, F):
@@ -83,9 +85,27 @@ def run(size, repeat, directory, fmt):
         transfer_stage(path, out)
         stage.append(time.perf_counter() - t)
     a, s = statistics.median(arrays), statistics.median(stage)
+    opened, written = usd_own_costs(path, out, repeat)
     verdict = "ok" if s <= 1.2 * a else "FAIL (> 1.2x)"
-    print(f"{fmt}  {len(V_garment):>9d}  arrays {a:7.2f} s  stage {s:7.2f} s  stage/arrays {s / a:5.2f}  {verdict}",
-          flush=True)
+    ours = (s - a - opened - written) / a
+    print(f"{fmt}  {len(V_garment):>9d}  arrays {a:7.2f} s  stage {s:7.2f} s  stage/arrays {s / a:5.2f}  {verdict}"
+          f"   USD's own: open {opened:.2f} s, save {written:.2f} s; the rest {ours:+.0%} of arrays", flush=True)
+
+
+def usd_own_costs(path, overlay, repeat):
+    """Medians of USD alone opening the input stage and saving the overlay layer (s)."""
+    opened, written = [], []
+    for k in range(repeat):
+        t = time.perf_counter()
+        stage = Usd.Stage.Open(str(path))
+        opened.append(time.perf_counter() - t)
+        del stage
+        layer = Sdf.Layer.OpenAsAnonymous(str(overlay))
+        copy = overlay.with_name(f"copy{k}{overlay.suffix}")
+        t = time.perf_counter()
+        layer.Export(str(copy))
+        written.append(time.perf_counter() - t)
+    return statistics.median(opened), statistics.median(written)
 
 
 def main(argv=None):
