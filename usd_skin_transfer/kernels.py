@@ -22,6 +22,7 @@ from .geometry_loops import (  # noqa: F401  (the loops, under one name for call
     face_normal_sums,
     triangle_terms,
 )
+from .closest_loops import bvh_nodes, closest_on_mesh  # noqa: F401
 from .topology_loops import vertex_adjacency, vertex_pieces, winding_flips  # noqa: F401
 from .weight_loops import (  # noqa: F401
     blend_rows,
@@ -58,6 +59,13 @@ def compiled(kernel):
         import numba
     except ImportError:  # pragma: no cover - numba is a declared dependency
         return kernel
+    # Helpers a loop calls must be compiled too; they are swapped in where the
+    # loop looks them up (its module) before its first, compiling, call.
+    module = sys.modules[kernel.__module__]
+    for name in getattr(module, "JIT_HELPERS", ()):
+        helper = getattr(module, name)
+        if not isinstance(helper, numba.core.registry.CPUDispatcher):
+            setattr(module, name, numba.njit(cache=True, nogil=True)(helper))
     return numba.njit(cache=True, nogil=True)(kernel)
 
 
@@ -66,13 +74,16 @@ class Thresholds:
     """Sizes from which the compiled loops run; below them the numpy forms do.
 
     Numba's import and cache load cost about 0.5 s once per process, so only
-    the orientation search and the smoothing sweeps load it (from their
-    thresholds); every other loop runs compiled once it is loaded, from
+    the orientation search, the closest-point tree and the smoothing sweeps
+    load it (from their thresholds); every other loop runs compiled once it is loaded, from
     ``faces`` faces (or queries) or ``entries`` stored weights.
     """
 
     faces: int = 100_000
     entries: int = 1_000_000
+    #: Closest-point queries from which the compiled tree runs (and loads numba):
+    #: 200k queries 0.62 s with libigl's AABB, 0.3 s compiled.
+    closest_queries: int = 150_000
     #: The numpy double cover costs ~1.5 s at 2M faces, the compiled search ~0.2 s.
     orientation_faces: int = 500_000
     #: Below this many (rows × joints) cells the sweeps are one scipy triangular

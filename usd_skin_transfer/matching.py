@@ -1,7 +1,9 @@
 """Closest-point matching of garment vertices against the body surface.
 
-A :class:`BodySurface` holds the body's arrays and its AABB tree, built once
-and reused for every garment of the character.
+A :class:`BodySurface` holds the body's arrays and its search trees, built on
+first need and reused for every garment of the character: libigl's AABB for
+small garments, the compiled tree of :mod:`.closest_loops` (all cores, GIL
+released) for large ones.
 """
 
 import concurrent.futures
@@ -12,15 +14,16 @@ import igl
 import numpy as np
 import scipy.sparse as sp
 
-from . import kernels
+from . import closest_loops, kernels
 from .errors import InputError
 from .settings import TOLERANCES
 
 log = logging.getLogger(__name__)
 
-# Queries per AABB call when a garment is split across threads. igl releases
-# the GIL but balances each call statically, so far-off queries leave a core
-# idle; many smaller calls on a pool keep both busy (1M queries: 3.1 -> 2.2 s).
+# Queries per call when a garment is split across threads: igl balances each
+# call statically, so far-off queries leave a core idle, and many smaller calls
+# on a pool keep every core busy (1M queries: 3.1 -> 2.2 s); the compiled tree
+# releases the GIL, so its chunks run truly side by side (1M: 1.4 s).
 QUERY_CHUNK = 32_768
 
 
@@ -111,8 +114,7 @@ class BodySurface:
         self.W = _as_sparse_weights(W, len(self.V))
         self.N = vertex_normals(self.V, self.F)
         self.max_influences = int(max(1, np.diff(self.W.indptr).max(initial=1)))
-        self._tree = igl.AABB()
-        self._tree.init(self.V, self.F)
+        self._tree = self._compiled_tree = None
 
     @property
     def n_joints(self):
@@ -135,13 +137,30 @@ class BodySurface:
         P = np.ascontiguousarray(P, dtype=np.float64)
         if len(P) == 0:
             return np.zeros(0), np.zeros(0, np.int64), np.zeros((0, 3))
-        if len(P) <= 2 * QUERY_CHUNK:
-            return self._tree.squared_distance(self.V, self.F, P)
-        chunks = [P[start:start + QUERY_CHUNK] for start in range(0, len(P), QUERY_CHUNK)]
-        query = lambda chunk: self._tree.squared_distance(self.V, self.F, chunk)  # noqa: E731
+        if len(P) >= kernels.THRESHOLDS.closest_queries or kernels.worth_it(len(P)):
+            tree = self._compiled()
+            query = kernels.compiled(kernels.closest_on_mesh)
+            search = lambda bounds: query(self.V, self.F, *tree, P, *bounds)  # noqa: E731
+        else:
+            tree = self._igl()
+            search = lambda bounds: tree.squared_distance(self.V, self.F, P[bounds[0]:bounds[1]])  # noqa: E731
+        chunks = [(start, min(start + QUERY_CHUNK, len(P))) for start in range(0, len(P), QUERY_CHUNK)]
+        if len(chunks) <= 2:
+            return search((0, len(P)))
         with concurrent.futures.ThreadPoolExecutor(max_workers=min(8, os.cpu_count() or 1)) as pool:
-            parts = list(pool.map(query, chunks))
+            parts = list(pool.map(search, chunks))
         return tuple(np.concatenate(column) for column in zip(*parts))
+
+    def _igl(self):
+        if self._tree is None:
+            self._tree = igl.AABB()
+            self._tree.init(self.V, self.F)
+        return self._tree
+
+    def _compiled(self):
+        if self._compiled_tree is None:
+            self._compiled_tree = kernels.compiled(kernels.bvh_nodes)(self.V, self.F, closest_loops.LEAF_SIZE)
+        return self._compiled_tree
 
     def barycentric(self, face, point):
         """Barycentric coordinates of ``point`` in body triangle ``face``.
