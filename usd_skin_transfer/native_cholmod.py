@@ -28,9 +28,14 @@ log = logging.getLogger(__name__)
 _CHOLMOD_LONG, _CHOLMOD_REAL, _CHOLMOD_DOUBLE = 2, 1, 0
 _SOLVE_A = 0
 _SUPERNODAL = 2
-# Generous: sizeof(cholmod_common) is about 2.6 kB in CHOLMOD 3.
+# cholmod_sparse, cholmod_dense and the head of cholmod_factor are the same in
+# CHOLMOD 3 to 5 (SuiteSparse 5 to 7); cholmod_common is not, see below.
+_KNOWN_MAJORS = (3, 4, 5)
+# Generous: sizeof(cholmod_common) is a few kB.
 _COMMON_BYTES = 1 << 16
-# Offsets and defaults of the fields set in cholmod_common (CHOLMOD 3.x).
+# Offsets and defaults of the fields set in cholmod_common (CHOLMOD 3.x); where
+# the defaults are not found there, nothing is set (CHOLMOD then picks
+# supernodal by itself for large factors).
 _SUPERNODAL_FIELD, _PRINT_FIELD = 48, 144
 _EXPECTED_DEFAULTS = {0: ("d", 0.0), 8: ("d", 1.2), 40: ("d", 40.0), 48: ("i", 1), 80: ("d", 0.8), 144: ("i", 3)}
 
@@ -92,8 +97,8 @@ def _load():
                 lib = _bind(ctypes.CDLL(path))
                 version = (ctypes.c_int * 3)()
                 lib.cholmod_l_version(version)
-                if version[0] != 3:
-                    log.debug("CHOLMOD %s at %s: not the version laid out here", tuple(version), path)
+                if version[0] not in _KNOWN_MAJORS:
+                    log.debug("CHOLMOD %s at %s: not a version laid out here", tuple(version), path)
                     continue
                 if _self_test(lib):
                     log.debug("CHOLMOD %d.%d.%d from %s", *version, path)
