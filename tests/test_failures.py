@@ -79,6 +79,25 @@ def _usdz_garment_stage(directory):
 
 
 @MODES
+def test_read_only_filesystem(tmp_path, capsys, monkeypatch, overlay):
+    src = tmp_path / "char.usda"
+    usdbuild.make_character(str(src))
+    before = snapshot(tmp_path)
+    real_statvfs = os.statvfs
+
+    def mounted_read_only(path):  # what a read-only mount reports, without needing one
+        result = real_statvfs(path)
+        return os.statvfs_result((*result[:8], result.f_flag | os.ST_RDONLY, *result[9:]))
+
+    monkeypatch.setattr(os, "statvfs", mounted_read_only)
+    argv = [str(src)] + (["-o", str(tmp_path / "out.usda")] if overlay else [])
+    code, line = _error_line(capsys, argv)
+    assert code == 1 and "read-only filesystem" in line
+    assert (str(tmp_path / "out.usda") if overlay else "char.usda") in line  # it names the file
+    assert snapshot(tmp_path) == before
+
+
+@MODES
 def test_garment_inside_usdz(tmp_path, capsys, overlay):
     path, c = _usdz_garment_stage(tmp_path)
     before = snapshot(tmp_path)
