@@ -207,3 +207,41 @@ def test_layer_without_permission_to_save(tmp_path):
         transfer_stage(case.root_layer)
     assert snapshot(tmp_path) == before
     assert not shirt.dirty
+
+
+def _instanced_garment(path):
+    """A character whose only garment lies inside an instance (an instance proxy)."""
+    ch = usdbuild.make_character(garments=())
+    stage = ch.stage
+    proto = stage.CreateClassPrim("/Proto")
+    usdbuild.add_garment(stage, "/Proto/Belt", *usdbuild.garment_geometry())
+    UsdGeom.Xform.Define(stage, "/Char/Garments")
+    instance = UsdGeom.Xform.Define(stage, "/Char/Garments/Inst").GetPrim()
+    instance.GetReferences().AddInternalReference(proto.GetPath())
+    instance.SetInstanceable(True)
+    assert stage.GetPrimAtPath("/Char/Garments/Inst/Belt").IsInstanceProxy()
+    stage.GetRootLayer().Export(str(path))
+    return instance
+
+
+@MODES
+def test_garment_inside_an_instance(tmp_path, capsys, overlay):
+    src = tmp_path / "char.usda"
+    _instanced_garment(src)
+    before = snapshot(tmp_path)
+    output = tmp_path / "out.usda"
+    with pytest.raises(SkinTransferError, match="inside the instance </Char/Garments/Inst>"):
+        transfer_stage(src, output if overlay else None)
+    code, line = _error_line(capsys, [str(src)] + (["-o", str(output)] if overlay else []))
+    assert code == 1 and line.startswith("usdskintransfer: error: </Char/Garments/Inst/Belt>: is inside")
+    assert snapshot(tmp_path) == before
+
+
+def test_garment_inside_an_excluded_instance_is_left_alone(tmp_path):
+    src = tmp_path / "char.usda"
+    instance = _instanced_garment(src)
+    stage = Usd.Stage.Open(str(src))
+    stage.GetPrimAtPath(instance.GetPath()).CreateAttribute("skinTransfer:exclude", Sdf.ValueTypeNames.Bool).Set(True)
+    stage.Save()
+    report = transfer_stage(src, tmp_path / "out.usda")
+    assert [(g.path, g.status) for g in report.garments] == [("/Char/Garments/Inst/Belt", "excluded")]

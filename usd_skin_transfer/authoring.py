@@ -212,6 +212,8 @@ def author_binding(stage, binding, edit_target=None):
     prim = stage.GetPrimAtPath(binding.path)
     if not prim:
         raise AuthoringError(prim_message(binding.path, "no such prim"))
+    if prim.IsInstanceProxy():  # USD refuses any edit there, in every layer
+        raise AuthoringError(prim_message(binding.path, "is inside an instance; nothing can be authored there"))
     target = edit_target or defining_edit_target(prim)
     if target is None or not _maps(target, binding.path):
         raise AuthoringError(prim_message(binding.path, "cannot find the layer defining it; use -o"))
