@@ -195,3 +195,30 @@ def test_sparse_and_dense_right_hand_sides_solve_alike(fraction, monkeypatch):
     u, k = np.flatnonzero(unknown), np.flatnonzero(~unknown)
     Qd = Q.toarray()
     assert np.allclose(X, np.linalg.solve(Qd[np.ix_(u, u)], -Qd[np.ix_(u, k)] @ W.toarray()[k]), atol=1e-8)
+
+
+def test_spread_smooth_cut_against_per_row_loop():
+    rng = np.random.default_rng(3)
+    dense = rng.random((60, 9)) * (rng.random((60, 9)) > 0.3)
+    strip = sp.csr_matrix(sp.diags([1.0, 1.0], [-1, 1], shape=(60, 60)))  # row i touches i - 1 and i + 1
+    out = influences.limit_influences(sp.csr_matrix(dense), 3, "smooth", adjacency=strip).toarray()
+    normalised = dense / dense.sum(axis=1, keepdims=True)
+    own = -np.sort(-normalised, axis=1)[:, 3]
+    for i, (w, got) in enumerate(zip(normalised, out)):
+        neighbours = [own[j] for j in (i - 1, i + 1) if 0 <= j < len(own)]
+        cut = max([own[i]] + [influences.CUT_SPREAD * c for c in neighbours])
+        order = np.argsort(-w, kind="stable")
+        kept = np.zeros_like(w)
+        kept[order[:3]] = np.maximum(w[order[:3]] - cut, 0.0)
+        kept = influences.fade_small(kept, influences.TOLERANCES.weight_floor)
+        assert np.allclose(got, kept / kept.sum(), atol=1e-12)
+    assert np.all((out > 0).sum(axis=1) <= 3) and np.allclose(out.sum(axis=1), 1.0)
+
+
+def test_rows_the_smooth_cut_empties_take_the_hard_cut():
+    W = sp.csr_matrix(np.array([[0.5, 0.5, 0.0], [0.6, 0.3, 0.1], [0.25, 0.25, 0.5]]))
+    smooth = influences.limit_influences(W, 1, "smooth").toarray()
+    hard = influences.limit_influences(W, 1, "hard").toarray()
+    assert np.array_equal(smooth[0], hard[0]) and np.array_equal(smooth[0], [1.0, 0.0, 0.0])  # a tie: lower column
+    assert np.array_equal(smooth[1], [1.0, 0.0, 0.0]) and np.array_equal(smooth[2], [0.0, 0.0, 1.0])
+    assert np.allclose(smooth.sum(axis=1), 1.0)

@@ -30,6 +30,7 @@ from .weight_loops import (  # noqa: F401
     gauss_seidel_sweeps,
     limit_rows,
     lower_triangle,
+    row_cuts,
     replace_rows,
 )
 

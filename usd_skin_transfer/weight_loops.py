@@ -185,13 +185,48 @@ def blend_rows(corners, bary, indptr, indices, data, n_columns):  # pragma: no c
     return out_indptr, out_indices[:nnz], out_data[:nnz]
 
 
-def limit_rows(indptr, indices, data, max_influences, smooth, floor):  # pragma: no cover - compiled
+def row_cuts(indptr, data, max_influences):  # pragma: no cover - compiled
+    """The (K+1)-th largest weight of each clamped, normalised row (0 with ≤ K), as :func:`limit_rows` finds it.
+
+    Returns
+    -------
+    cuts : (n,) float64 array
+    """
+    n = indptr.size - 1
+    K = max_influences
+    cuts = np.zeros(n)
+    top = np.empty(K + 1)
+    for row in range(n):
+        total = 0.0
+        for p in range(indptr[row], indptr[row + 1]):
+            v = max(data[p], 0.0) if data[p] == data[p] else data[p]
+            total += v
+        scale = 1.0 / total if total > 0 else 0.0
+        ranked = 0
+        for p in range(indptr[row], indptr[row + 1]):
+            v = (max(data[p], 0.0) if data[p] == data[p] else data[p]) * scale
+            if v == 0.0:
+                continue
+            slot = ranked
+            while slot > 0 and top[slot - 1] < v:
+                slot -= 1
+            if slot <= K:
+                for s in range(min(ranked, K), slot, -1):
+                    top[s] = top[s - 1]
+                top[slot] = v
+                ranked = min(ranked + 1, K + 1)
+        cuts[row] = top[K] if ranked == K + 1 else 0.0
+    return cuts
+
+
+def limit_rows(indptr, indices, data, max_influences, smooth, floor, cuts):  # pragma: no cover - compiled
     """``influences.limit_influences`` on canonical CSR arrays, one row at a time.
 
     Clamp negatives, normalise, keep the K largest (ties: lower column first),
-    subtract the (K+1)-th largest when ``smooth``, fade weights below ``2·floor``
-    and normalise again. Agrees with the numpy form to rounding (its row sums
-    are pairwise, these sequential).
+    subtract the (K+1)-th largest when ``smooth`` (or ``cuts[row]`` when larger,
+    for a non-empty (n,) ``cuts``), fade weights below ``2·floor`` and
+    normalise again. Agrees with the numpy form to rounding (its row sums are
+    pairwise, these sequential).
 
     Returns
     -------
@@ -235,6 +270,8 @@ def limit_rows(indptr, indices, data, max_influences, smooth, floor):  # pragma:
                 top[slot] = i
                 ranked = min(ranked + 1, K + 1)
         cut = values[top[K]] if smooth and ranked == K + 1 else 0.0
+        if smooth and cuts.size:
+            cut = max(cut, cuts[row])
         winners = min(ranked, K)
         for a in range(1, winners):  # back to column order
             b = a
@@ -243,7 +280,7 @@ def limit_rows(indptr, indices, data, max_influences, smooth, floor):  # pragma:
                 b -= 1
         start, total = q, 0.0
         for s in range(winners):
-            v = values[top[s]] - cut
+            v = max(values[top[s]] - cut, 0.0)
             if v < 2.0 * floor:  # the floor ramp of influences.fade_small
                 v = 2.0 * (v - floor) if v > floor else 0.0
             if v > 0.0:
