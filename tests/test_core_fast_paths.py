@@ -6,7 +6,7 @@ import pytest
 import scipy.sparse as sp
 
 from meshes import body_and_garment, grid_tube
-from usd_skin_transfer import influences, inpainting, laplacian, smoothing
+from usd_skin_transfer import cholesky, influences, inpainting, laplacian, smoothing
 from usd_skin_transfer.matching import BodySurface, vertex_normals
 
 
@@ -185,8 +185,8 @@ def test_region_solve_with_a_closest_point_pull_matches_dense_solve(solver):
 def test_sparse_and_dense_right_hand_sides_solve_alike(fraction, monkeypatch):
     if not inpainting.cholmod_available():
         pytest.skip("kvxopt not installed")
-    monkeypatch.setattr(inpainting.native_cholmod, "available", lambda: False)  # kvxopt's own API
-    monkeypatch.setattr(inpainting, "_SPARSE_RHS_FRACTION", fraction)
+    monkeypatch.setattr(cholesky.native_cholmod, "available", lambda: False)  # kvxopt's own API
+    monkeypatch.setattr(cholesky, "_SPARSE_RHS_FRACTION", fraction)
     V, F = grid_tube(16, 12, 1.0, 2.0)
     Q = inpainting.inpainting_operator(V, F, 300.0)
     W = sp.csr_matrix(np.random.default_rng(5).random((len(V), 3)))

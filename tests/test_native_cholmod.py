@@ -9,7 +9,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from meshes import grid_tube
-from usd_skin_transfer import inpainting, native_cholmod
+from usd_skin_transfer import cholesky, inpainting, native_cholmod
 
 pytestmark = pytest.mark.skipif(not native_cholmod.available(), reason="CHOLMOD from kvxopt not loadable")
 
@@ -77,11 +77,11 @@ def test_inpainting_direct_kvxopt_api_and_scipy_agree(with_prior, monkeypatch):
     prior = (np.where(V[:, 1] < 0.9, 50.0, 0.0), sp.csr_matrix(W.toarray()[:, ::-1])) if with_prior else None
     # A second region, so the pool has two factorisations in flight.
     unknown = unknown | (V[:, 1] > 1.8)
-    monkeypatch.setattr(inpainting, "_PARALLEL_ROWS", 0)
-    assert isinstance(inpainting._factor_pool("cholmod", unknown.sum()), futures.ThreadPoolExecutor)
+    monkeypatch.setattr(cholesky, "_PARALLEL_ROWS", 0)
+    assert isinstance(cholesky.factor_pool("cholmod", unknown.sum()), futures.ThreadPoolExecutor)
     direct = inpainting.inpaint(Q, W, unknown, "cholmod", prior=prior).toarray()
     splu = inpainting.inpaint(Q, W, unknown, "scipy", prior=prior).toarray()
     monkeypatch.setattr(native_cholmod, "available", lambda: False)
-    assert isinstance(inpainting._factor_pool("cholmod", 10**9), inpainting._Inline)
+    assert isinstance(cholesky.factor_pool("cholmod", 10**9), cholesky._Inline)
     api = inpainting.inpaint(Q, W, unknown, "cholmod", prior=prior).toarray()
     assert np.allclose(direct, api, rtol=0, atol=1e-10) and np.allclose(direct, splu, rtol=0, atol=1e-8)

@@ -1,7 +1,8 @@
 """Loops compiled with numba, for the stages where numpy needs several passes.
 
-The loops live in ``topology_loops``, ``geometry_loops`` and ``weight_loops``
-and are re-exported here. Each is plain Python over numpy arrays, so it also runs uncompiled
+The loops live in ``topology_loops``, ``geometry_loops``, ``weight_loops``,
+``influence_loops`` and ``closest_loops`` and are re-exported here. Each is
+plain Python over numpy arrays, so it also runs uncompiled
 (tests cross-check it that way and against the numpy formulation it speeds
 up). :func:`compiled` imports numba on first need only: its import and cache
 load cost about 0.5 s and 50 MiB once per process, more than small garments
@@ -23,14 +24,13 @@ from .geometry_loops import (  # noqa: F401  (the loops, under one name for call
     triangle_terms,
 )
 from .closest_loops import bvh_nodes, closest_on_mesh  # noqa: F401
+from .influence_loops import limit_rows, row_cuts  # noqa: F401
 from .topology_loops import vertex_adjacency, vertex_pieces, winding_flips  # noqa: F401
 from .weight_loops import (  # noqa: F401
     blend_rows,
     gather_rows,
     gauss_seidel_sweeps,
-    limit_rows,
     lower_triangle,
-    row_cuts,
     replace_rows,
 )
 
