@@ -83,7 +83,7 @@ class Thresholds:
     faces: int = 100_000
     entries: int = 1_000_000
     #: Closest-point queries from which the compiled tree runs (and loads numba):
-    #: 200k queries 0.62 s with libigl's AABB, 0.3 s compiled.
+    #: 200k queries on a 100k-triangle body, trees built: 0.56 s with libigl's AABB, 0.38 s compiled.
     closest_queries: int = 150_000
     #: The numpy double cover costs ~1.5 s at 2M faces, the compiled search ~0.2 s.
     orientation_faces: int = 500_000
