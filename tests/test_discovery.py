@@ -214,14 +214,8 @@ def test_nested_skelroots_own_their_meshes():
 
 
 def test_garment_below_instance_is_found():
-    ch = ub.make_character(garments=())
-    stage = ch.stage
-    proto = stage.CreateClassPrim("/Proto")
-    ub.add_garment(stage, "/Proto/Belt", *ub.garment_geometry())
-    UsdGeom.Xform.Define(stage, "/Char/Garments")
-    inst = UsdGeom.Xform.Define(stage, "/Char/Garments/Inst").GetPrim()
-    inst.GetReferences().AddInternalReference(proto.GetPath())
-    inst.SetInstanceable(True)
+    stage = ub.make_character(garments=()).stage
+    ub.add_instanced_garment(stage)
     assert stage.GetPrimAtPath("/Char/Garments/Inst/Belt").IsInstanceProxy()
     assert _garment_paths(discover(stage)) == ["/Char/Garments/Inst/Belt"]
 

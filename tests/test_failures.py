@@ -211,14 +211,8 @@ def test_layer_without_permission_to_save(tmp_path):
 
 def _instanced_garment(path):
     """A character whose only garment lies inside an instance (an instance proxy)."""
-    ch = usdbuild.make_character(garments=())
-    stage = ch.stage
-    proto = stage.CreateClassPrim("/Proto")
-    usdbuild.add_garment(stage, "/Proto/Belt", *usdbuild.garment_geometry())
-    UsdGeom.Xform.Define(stage, "/Char/Garments")
-    instance = UsdGeom.Xform.Define(stage, "/Char/Garments/Inst").GetPrim()
-    instance.GetReferences().AddInternalReference(proto.GetPath())
-    instance.SetInstanceable(True)
+    stage = usdbuild.make_character(garments=()).stage
+    instance = usdbuild.add_instanced_garment(stage)
     assert stage.GetPrimAtPath("/Char/Garments/Inst/Belt").IsInstanceProxy()
     stage.GetRootLayer().Export(str(path))
     return instance

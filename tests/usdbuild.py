@@ -298,6 +298,17 @@ def add_garment(stage, path, points, face_counts, face_indices, xform=None, *,
     return mesh
 
 
+def add_instanced_garment(stage, instance="/Char/Garments/Inst", prototype="/Proto", name="Belt"):
+    """A garment inside an instanceable prim (an instance proxy); returns the instance prim."""
+    proto = stage.CreateClassPrim(prototype)
+    add_garment(stage, f"{prototype}/{name}", *garment_geometry())
+    _ensure_parents(stage, instance)
+    prim = UsdGeom.Xform.Define(stage, instance).GetPrim()
+    prim.GetReferences().AddInternalReference(proto.GetPath())
+    prim.SetInstanceable(True)
+    return prim
+
+
 def define_skeleton(stage, path, joints=JOINTS, positions=JOINT_POSITIONS, xform=None, rest=True):
     """Define a Skeleton with translation-only bind transforms.
 
