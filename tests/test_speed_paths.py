@@ -334,7 +334,7 @@ def test_compiled_influence_limit_equals_numpy(compiled, mode):
             expected = influences._limit(W, K, mode, adjacency)  # the cut itself, before refilling tied rows
             cuts = np.zeros(0)
             if adjacency is not None and mode == "smooth":
-                cuts = influences.spread_cuts(wrap(kernels.row_cuts)(W.indptr, W.data, K), adjacency)
+                cuts = influences.spread_cuts(wrap(kernels.row_cuts)(W.indptr, W.indices, W.data, K), adjacency)
             indptr, indices, data = wrap(kernels.limit_rows)(W.indptr, W.indices, W.data, K, mode == "smooth",
                                                              float(TOLERANCES.weight_floor), cuts)
             assert np.array_equal(indptr, expected.indptr) and np.array_equal(indices, expected.indices)
@@ -352,7 +352,7 @@ def test_row_cuts_are_the_next_largest_normalised_weight(compiled):
     run = kernels.compiled(kernels.row_cuts) if compiled else kernels.row_cuts
     for K in (1, 3, 6):
         expected = -np.sort(-normalised, axis=1)[:, K]
-        assert np.allclose(run(W.indptr, W.data, K), expected, rtol=0, atol=1e-15)
+        assert np.allclose(run(W.indptr, W.indices, W.data, K), expected, rtol=0, atol=1e-15)
 
 
 def test_spread_cuts_equal_a_loop_over_neighbours():

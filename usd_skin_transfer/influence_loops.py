@@ -7,7 +7,55 @@ Plain Python over canonical CSR arrays; :func:`kernels.compiled` compiles them.
 import numpy as np
 
 
-def row_cuts(indptr, data, max_influences):  # pragma: no cover - compiled
+# Called from the compiled loops, so compiled with them (see kernels.compiled).
+JIT_HELPERS = ("_normalised_row", "_rank_largest", "_row_buffers")
+
+
+def _normalised_row(indptr, indices, data, row, values, columns):  # pragma: no cover - compiled
+    """Clamp row ``row`` at zero and normalise it into ``values`` / ``columns``; returns its entry count."""
+    count, total = 0, 0.0
+    for p in range(indptr[row], indptr[row + 1]):
+        v = max(data[p], 0.0) if data[p] == data[p] else data[p]
+        if v != 0.0:
+            values[count], columns[count] = v, indices[p]
+            total += v
+            count += 1
+    scale = 1.0 / total if total > 0 else 0.0
+    kept = 0
+    for i in range(count):
+        v = values[i] * scale
+        if v != 0.0:
+            values[kept], columns[kept] = v, columns[i]
+            kept += 1
+    return kept
+
+
+def _rank_largest(values, kept, K, top):  # pragma: no cover - compiled
+    """Positions of the K+1 largest of ``values[:kept]`` into ``top``, descending; returns how many.
+
+    An equal later value ranks after, so ties go to the lower column.
+    """
+    ranked = 0
+    for i in range(kept):
+        slot = ranked
+        while slot > 0 and values[top[slot - 1]] < values[i]:
+            slot -= 1
+        if slot <= K:
+            for s in range(min(ranked, K), slot, -1):
+                top[s] = top[s - 1]
+            top[slot] = i
+            ranked = min(ranked + 1, K + 1)
+    return ranked
+
+
+def _row_buffers(indptr, indices, K):  # pragma: no cover - compiled
+    widest = 0
+    for row in range(indptr.size - 1):
+        widest = max(widest, indptr[row + 1] - indptr[row])
+    return np.empty(widest), np.empty(widest, dtype=indices.dtype), np.empty(K + 1, dtype=np.int64)
+
+
+def row_cuts(indptr, indices, data, max_influences):  # pragma: no cover - compiled
     """The (K+1)-th largest weight of each clamped, normalised row (0 with ≤ K), as :func:`limit_rows` finds it.
 
     Returns
@@ -17,27 +65,11 @@ def row_cuts(indptr, data, max_influences):  # pragma: no cover - compiled
     n = indptr.size - 1
     K = max_influences
     cuts = np.zeros(n)
-    top = np.empty(K + 1)
+    values, columns, top = _row_buffers(indptr, indices, K)
     for row in range(n):
-        total = 0.0
-        for p in range(indptr[row], indptr[row + 1]):
-            v = max(data[p], 0.0) if data[p] == data[p] else data[p]
-            total += v
-        scale = 1.0 / total if total > 0 else 0.0
-        ranked = 0
-        for p in range(indptr[row], indptr[row + 1]):
-            v = (max(data[p], 0.0) if data[p] == data[p] else data[p]) * scale
-            if v == 0.0:
-                continue
-            slot = ranked
-            while slot > 0 and top[slot - 1] < v:
-                slot -= 1
-            if slot <= K:
-                for s in range(min(ranked, K), slot, -1):
-                    top[s] = top[s - 1]
-                top[slot] = v
-                ranked = min(ranked + 1, K + 1)
-        cuts[row] = top[K] if ranked == K + 1 else 0.0
+        kept = _normalised_row(indptr, indices, data, row, values, columns)
+        if _rank_largest(values, kept, K, top) == K + 1:
+            cuts[row] = values[top[K]]
     return cuts
 
 
@@ -59,38 +91,11 @@ def limit_rows(indptr, indices, data, max_influences, smooth, floor, cuts):  # p
     new_indptr = np.zeros(n + 1, dtype=np.int64)
     new_indices = np.empty(min(data.size, n * K), dtype=indices.dtype)
     new_data = np.empty(min(data.size, n * K))
-    widest = 0
-    for row in range(n):
-        widest = max(widest, indptr[row + 1] - indptr[row])
-    values = np.empty(widest)
-    columns = np.empty(widest, dtype=indices.dtype)
-    top = np.empty(K + 1, dtype=np.int64)
+    values, columns, top = _row_buffers(indptr, indices, K)
     q = 0
     for row in range(n):
-        count, total = 0, 0.0
-        for p in range(indptr[row], indptr[row + 1]):
-            v = max(data[p], 0.0) if data[p] == data[p] else data[p]
-            if v != 0.0:
-                values[count], columns[count] = v, indices[p]
-                total += v
-                count += 1
-        scale = 1.0 / total if total > 0 else 0.0
-        kept = 0
-        for i in range(count):
-            v = values[i] * scale
-            if v != 0.0:
-                values[kept], columns[kept] = v, columns[i]
-                kept += 1
-        ranked = 0  # the K+1 largest, descending; an equal later value ranks after
-        for i in range(kept):
-            slot = ranked
-            while slot > 0 and values[top[slot - 1]] < values[i]:
-                slot -= 1
-            if slot <= K:
-                for s in range(min(ranked, K), slot, -1):
-                    top[s] = top[s - 1]
-                top[slot] = i
-                ranked = min(ranked + 1, K + 1)
+        kept = _normalised_row(indptr, indices, data, row, values, columns)
+        ranked = _rank_largest(values, kept, K, top)
         cut = values[top[K]] if smooth and ranked == K + 1 else 0.0
         if smooth and cuts.size:
             cut = max(cut, cuts[row])

@@ -138,7 +138,7 @@ def _limit(W, max_influences, mode, adjacency):
         W.sum_duplicates()
         cuts = np.zeros(0)
         if smooth and adjacency is not None:
-            cuts = spread_cuts(kernels.compiled(kernels.row_cuts)(W.indptr, W.data, int(max_influences)), adjacency)
+            cuts = spread_cuts(kernels.compiled(kernels.row_cuts)(W.indptr, W.indices, W.data, int(max_influences)), adjacency)
         arrays = kernels.compiled(kernels.limit_rows)(
             W.indptr, W.indices, W.data, int(max_influences), smooth, float(TOLERANCES.weight_floor), cuts)
         return sp.csr_matrix(arrays[::-1], shape=W.shape)
