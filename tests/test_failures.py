@@ -239,3 +239,27 @@ def test_garment_inside_an_excluded_instance_is_left_alone(tmp_path):
     stage.Save()
     report = transfer_stage(src, tmp_path / "out.usda")
     assert [(g.path, g.status) for g in report.garments] == [("/Char/Garments/Inst/Belt", "excluded")]
+
+
+def test_singular_inpainting_system_is_a_clear_error_naming_the_prim(tmp_path, capsys, monkeypatch):
+    from usd_skin_transfer import cholesky
+    from usd_skin_transfer.errors import MeshError
+
+    def singular(A, solver="auto"):
+        raise ArithmeticError("matrix is not positive definite")
+
+    src = tmp_path / "char.usda"
+    stage = usdbuild.make_character().stage
+    shirt = UsdGeom.Mesh(stage.GetPrimAtPath("/Char/Garments/Shirt"))
+    n = len(shirt.GetPointsAttr().Get())
+    mask = UsdGeom.PrimvarsAPI(shirt).CreatePrimvar("skinTransfer:inpaintMask", Sdf.ValueTypeNames.FloatArray,
+                                                    UsdGeom.Tokens.vertex)
+    mask.Set([1.0 if i % 3 == 0 else 0.0 for i in range(n)])  # points that must be inpainted
+    stage.GetRootLayer().Export(str(src))
+    before = snapshot(tmp_path)
+    monkeypatch.setattr(cholesky, "factorize", singular)
+    with pytest.raises(MeshError, match="^</Char/Garments/Shirt>: the inpainting system of .* cannot be solved"):
+        transfer_stage(src)
+    code, line = _error_line(capsys, [str(src)])
+    assert code == 1 and "</Char/Garments/Shirt>: the inpainting system" in line
+    assert snapshot(tmp_path) == before

@@ -13,7 +13,7 @@ import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
 from . import cleanup, influences, inpainting, islands, kernels, neighbourhood, smoothing
-from .errors import InputError
+from .errors import InputError, MeshError
 from .matching import BodySurface, angle_ok, match, vertex_normals
 from .settings import DEFAULT_SETTINGS, TOLERANCES
 
@@ -181,7 +181,11 @@ class _Solve:
             self.Q = inpainting.InpaintingOperator(self.V, self.F, self.settings.dirichlet_weight)
             self.timings["laplacian"] = time.perf_counter() - started
         self.regions.add(unknown)
-        X = inpainting.inpaint(self.Q, self.W, unknown, self.settings.solver, self.timings, self._prior())
+        try:
+            X = inpainting.inpaint(self.Q, self.W, unknown, self.settings.solver, self.timings, self._prior())
+        except ArithmeticError as exc:  # a region's system is singular: only broken geometry does that
+            raise MeshError(f"the inpainting system of {int(unknown.sum())} points cannot be solved ({exc}); "
+                            "look for collapsed or overlapping faces") from exc
         rows = np.flatnonzero(unknown)
         self.W = _set_rows(self.W, rows, X)
         self.known[rows] = True
