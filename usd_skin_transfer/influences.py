@@ -133,8 +133,8 @@ def _refill_emptied(pruned, W, max_influences):
 def _limit(W, max_influences, mode, adjacency):
     """The cut itself, on a copy of csr ``W``."""
     smooth = mode == "smooth"
+    W = W.copy()
     if kernels.worth_it(W.nnz, "entries"):
-        W = W.copy()
         W.sum_duplicates()
         cuts = np.zeros(0)
         if smooth and adjacency is not None:
@@ -142,7 +142,6 @@ def _limit(W, max_influences, mode, adjacency):
         arrays = kernels.compiled(kernels.limit_rows)(
             W.indptr, W.indices, W.data, int(max_influences), smooth, float(TOLERANCES.weight_floor), cuts)
         return sp.csr_matrix(arrays[::-1], shape=W.shape)
-    W = W.copy()
     W.data[W.data < 0] = 0.0
     W.eliminate_zeros()
     W = normalize_rows(W)
