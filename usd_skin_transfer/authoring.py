@@ -190,6 +190,19 @@ def _author_influences(api, binding):
     api.CreateSkinningMethodAttr(binding.skinning_method)
 
 
+def instance_problem(prim):
+    """Why nothing can be authored on ``prim`` because it lies inside an instance, or None.
+
+    USD refuses any edit of an instance proxy, in every layer.
+    """
+    if not prim.IsInstanceProxy():
+        return None
+    root = prim
+    while root and not root.IsInstance():
+        root = root.GetParent()
+    return f"is inside the instance <{root.GetPath() if root else '?'}>, where nothing can be authored"
+
+
 def author_binding(stage, binding, edit_target=None):
     """Author ``binding`` on ``stage`` (in memory).
 
@@ -212,8 +225,9 @@ def author_binding(stage, binding, edit_target=None):
     prim = stage.GetPrimAtPath(binding.path)
     if not prim:
         raise AuthoringError(prim_message(binding.path, "no such prim"))
-    if prim.IsInstanceProxy():  # USD refuses any edit there, in every layer
-        raise AuthoringError(prim_message(binding.path, "is inside an instance; nothing can be authored there"))
+    problem = instance_problem(prim)
+    if problem:
+        raise AuthoringError(prim_message(binding.path, problem))
     target = edit_target or defining_edit_target(prim)
     if target is None or not _maps(target, binding.path):
         raise AuthoringError(prim_message(binding.path, "cannot find the layer defining it; use -o"))

@@ -85,23 +85,17 @@ def _left_alone(prim, plan, garment, on_existing):
     if excluded:
         return GarmentReport(garment.path, "excluded", skeleton=plan.skeleton,
                              reason=f"skinTransfer:exclude ({source})")
-    if prim.IsInstanceProxy():
+    problem = authoring.instance_problem(prim)
+    if problem:
         raise AuthoringError(prim_message(garment.path, (
-            f"is inside the instance <{_instance_root(prim)}>, where nothing can be authored; make that "
-            "prim non-instanceable, bind the instanced asset itself, or exclude it (skinTransfer:exclude)")))
+            f"{problem}; make that prim non-instanceable, bind the instanced asset itself, "
+            "or exclude it (skinTransfer:exclude)")))
     if garment.already_bound and on_existing != "overwrite":
         if on_existing == "error":
             raise AuthoringError(prim_message(garment.path, "is already bound "
                                               "(use --on-existing overwrite or skip)"))
         return GarmentReport(garment.path, "skipped", skeleton=plan.skeleton, reason="already bound")
     return None
-
-
-def _instance_root(prim):
-    """Path of the instanceable prim an instance proxy lies in."""
-    while prim and not prim.IsInstance():
-        prim = prim.GetParent()
-    return prim.GetPath() if prim else "?"
 
 
 def _garment(stage, plan, garment, skeleton, surfaces, options):
