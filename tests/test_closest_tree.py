@@ -41,7 +41,7 @@ def test_compiled_tree_finds_what_libigl_finds(leaf_size):
     F = np.ascontiguousarray(F, dtype=np.int64)
     P = queries(V, F)
     sq, face, point = compiled_query(V, F, P, leaf_size)
-    ref_sq, ref_face, ref_point = BodySurface(V, F, np.ones((len(V), 1)))._igl().squared_distance(V, F, P)
+    ref_sq, ref_face, ref_point = BodySurface(V, F, np.ones((len(V), 1))).igl_tree().squared_distance(V, F, P)
     assert np.allclose(sq, ref_sq, rtol=1e-12, atol=1e-15)
     assert np.allclose(point, ref_point, rtol=0, atol=1e-12)
     other = np.flatnonzero(face != ref_face)  # ties: another triangle at the same distance, to rounding

@@ -33,7 +33,7 @@ def test_threaded_closest_point_queries_equal_one_call(monkeypatch):
     from usd_skin_transfer import matching
     Vb, Fb, Wb, Vg, _ = body_and_garment()
     body = BodySurface(Vb, Fb, Wb)
-    whole = body._igl().squared_distance(body.V, body.F, np.ascontiguousarray(Vg))
+    whole = body.igl_tree().squared_distance(body.V, body.F, np.ascontiguousarray(Vg))
     monkeypatch.setattr(matching, "QUERY_CHUNK", 37)  # many uneven chunks on the pool
     split = body.closest_points(Vg)
     assert all(np.array_equal(a, b) for a, b in zip(whole, split))

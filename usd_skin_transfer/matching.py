@@ -138,11 +138,11 @@ class BodySurface:
         if len(P) == 0:
             return np.zeros(0), np.zeros(0, np.int64), np.zeros((0, 3))
         if len(P) >= kernels.THRESHOLDS.closest_queries or kernels.worth_it(len(P)):
-            tree = self._compiled()
+            tree = self.compiled_tree()
             query = kernels.compiled(kernels.closest_on_mesh)
             search = lambda bounds: query(self.V, self.F, *tree, P, *bounds)  # noqa: E731
         else:
-            tree = self._igl()
+            tree = self.igl_tree()
             search = lambda bounds: tree.squared_distance(self.V, self.F, P[bounds[0]:bounds[1]])  # noqa: E731
         chunks = [(start, min(start + QUERY_CHUNK, len(P))) for start in range(0, len(P), QUERY_CHUNK)]
         if len(chunks) <= 2:
@@ -151,13 +151,15 @@ class BodySurface:
             parts = list(pool.map(search, chunks))
         return tuple(np.concatenate(column) for column in zip(*parts))
 
-    def _igl(self):
+    def igl_tree(self):
+        """libigl's AABB of the body (built on first need)."""
         if self._tree is None:
             self._tree = igl.AABB()
             self._tree.init(self.V, self.F)
         return self._tree
 
-    def _compiled(self):
+    def compiled_tree(self):
+        """The compiled tree of :func:`.closest_loops.bvh_nodes` (built on first need)."""
         if self._compiled_tree is None:
             self._compiled_tree = kernels.compiled(kernels.bvh_nodes)(self.V, self.F, closest_loops.LEAF_SIZE)
         return self._compiled_tree
@@ -236,7 +238,8 @@ def match(body, V_garment, N_garment, max_distance, max_angle, allow_flipped):
     result : dict with
         ``weights`` (n,J) csr interpolated body weights, ``sq_dist`` (n,),
         ``cos`` (n,) cosine between normals, ``within_distance`` (n,) bool,
-        ``within_angle`` (n,) bool, ``matched`` (n,) bool.
+        ``within_angle`` (n,) bool, ``matched`` (n,) bool, ``inside`` (n,) bool:
+        behind the body surface (on the far side of its normal at the closest point).
     """
     sq_dist, face, point = body.closest_points(V_garment)
     bary = body.barycentric(face, point)
@@ -251,6 +254,7 @@ def match(body, V_garment, N_garment, max_distance, max_angle, allow_flipped):
         "within_distance": within_distance,
         "within_angle": within_angle,
         "matched": within_distance & within_angle,
+        "inside": np.einsum("ij,ij->i", V_garment - point, body_normals) < 0,
     }
 
 
