@@ -26,6 +26,8 @@ _SETTING_FLAGS = (
      help="largest garment/body normal angle for a match, degrees")),
     ("--allow-flipped-normals", "allow_flipped_normals", dict(action=argparse.BooleanOptionalAction,
      help="also match normals pointing the opposite way")),
+    ("--inner-layers", "inner_layers", dict(action=argparse.BooleanOptionalAction,
+     help="match the inner layer of garments with thickness though its normals face the body")),
     ("--smooth-steps", "smooth_steps", dict(type=int, metavar="N", help="smoothing sweeps")),
     ("--smooth-strength", "smooth_strength", dict(type=float, metavar="S",
      help="blend factor of one smoothing sweep, 0..1")),

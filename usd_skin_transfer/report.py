@@ -37,6 +37,9 @@ class GarmentReport:
         How each point got its weights.
     rejected_distance, rejected_angle, masked : int
         Why points were not matched.
+    inner_layer : int
+        Matched points that face the body as a garment's inner layer (counted in
+        ``matched``, not in ``rejected_angle``).
     islands : list of dict
         One dict per connected piece (index, n_vertices, n_matched, policy).
     influences : int
@@ -65,6 +68,7 @@ class GarmentReport:
     rejected_distance: int = 0
     rejected_angle: int = 0
     masked: int = 0
+    inner_layer: int = 0
     islands: list = dataclasses.field(default_factory=list)
     influences: int = 0
     timings: dict = dataclasses.field(default_factory=dict)
@@ -102,6 +106,7 @@ class GarmentReport:
                    fallback=count(transfer.fallback),
                    rejected_distance=count(transfer.rejected_distance),
                    rejected_angle=count(transfer.rejected_angle), masked=count(transfer.masked),
+                   inner_layer=count(transfer.inner_layer),
                    islands=[_island(i) for i in transfer.islands],
                    influences=int(transfer.max_influences), timings=timings,
                    settings=dataclasses.asdict(settings), sources=dict(sources))

@@ -42,6 +42,9 @@ class Tolerances:
     #: A piece with no match whose closest approach to the body exceeds this
     #: many D has nothing beneath it: it is bound rigidly (``detached``).
     detached_gap: float = 2.0
+    #: Rays cast from a garment point start this far off it (× the ray's reach),
+    #: so the point's own faces are not what they hit.
+    ray_offset: float = 1e-3
 
 
 TOLERANCES = Tolerances()
@@ -59,6 +62,11 @@ class TransferSettings:
         Largest angle in degrees between garment and body normals for a match.
     allow_flipped_normals : bool
         Also accept normals pointing the opposite way (|cos| test).
+    inner_layers : bool
+        Match the inner layer of a garment with thickness (a lined bodice, a
+        closed hem) although its normals face the body: points within D whose
+        normal opposes the body's within θ or that lie inside the body, with the
+        garment's own outer layer behind them (see :mod:`.layers`).
     smooth_steps : int
         Gauss-Seidel smoothing sweeps over the inpainted region; 0 disables.
     smooth_strength : float
@@ -91,6 +99,7 @@ class TransferSettings:
     max_distance_ratio: float = 0.05
     max_angle: float = 30.0
     allow_flipped_normals: bool = False
+    inner_layers: bool = True
     smooth_steps: int = 3
     smooth_strength: float = 0.2
     max_influences: int = 0

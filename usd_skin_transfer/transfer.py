@@ -12,7 +12,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
-from . import cleanup, influences, inpainting, islands, kernels, neighbourhood, smoothing
+from . import cleanup, influences, inpainting, islands, kernels, layers, neighbourhood, smoothing
 from .errors import InputError, MeshError
 from .matching import BodySurface, angle_ok, match, vertex_normals
 from .settings import DEFAULT_SETTINGS, TOLERANCES
@@ -46,6 +46,7 @@ class TransferResult:
     smoothed: np.ndarray
     rejected_distance: np.ndarray
     rejected_angle: np.ndarray
+    inner_layer: np.ndarray
     masked: np.ndarray
     unreferenced: np.ndarray
     islands: tuple
@@ -105,7 +106,8 @@ class _Solve:
         self.labels, self.count = cleanup.vertex_components(F, len(V))
         normals = vertex_normals(V, self.F_oriented)
         self.m = match(body, V, normals, max_distance, settings.max_angle, settings.allow_flipped_normals)
-        self.flipped_pieces = self._orient_pieces(normals)
+        self.flipped_pieces, normals = self._orient_pieces(normals)
+        self.inner_layer = self._inner_layers(body, normals)
         self.timings["closest_point"] = time.perf_counter() - started
         self.masked = mask & self.m["matched"]
         self.known = self.m["matched"] & ~mask
@@ -130,7 +132,17 @@ class _Solve:
             ok = angle_ok(self.m["cos"], normals, normals, self.settings.max_angle, self.settings.allow_flipped_normals)
             self.m["within_angle"] = ok
             self.m["matched"] = ok & self.m["within_distance"]
-        return int(flip.sum())
+        return int(flip.sum()), normals
+
+    def _inner_layers(self, body, normals):
+        # The inner layer of a garment with thickness faces the body: matched, not inpainted.
+        inner = np.zeros(len(self.V), dtype=bool)
+        if self.settings.inner_layers:
+            inner[layers.inner_layer_points(self.V, self.F_oriented, normals, self.m, body, self.D,
+                                            self.settings.max_angle)] = True
+            self.m["within_angle"] = self.m["within_angle"] | inner
+            self.m["matched"] = self.m["matched"] | inner
+        return inner
 
     def _prior(self):
         """Pull toward the closest-point weights, (n,) strengths and (n,J) targets, or None."""
@@ -301,6 +313,7 @@ def _result(state, W, rep, region, K, D):
         smoothed=region[rep],
         rejected_distance=(~m["within_distance"])[rep],
         rejected_angle=(m["within_distance"] & ~m["within_angle"])[rep],
+        inner_layer=state.inner_layer[rep],
         masked=state.masked[rep],
         unreferenced=(state.labels < 0)[rep],
         islands=reports,

@@ -1,0 +1,222 @@
+"""Inner layers of garments with thickness: matched though their normals face the body."""
+
+import igl
+import numpy as np
+import pytest
+
+from meshes import body_weights, grid_tube
+from usd_skin_transfer import TransferSettings, transfer_weights
+from usd_skin_transfer import layers
+from usd_skin_transfer.matching import BodySurface
+
+
+def _strip(ring_a, ring_b):
+    """Quads between two index rings of equal length, as triangles (a -> b winding)."""
+    n = len(ring_a)
+    F = []
+    for j in range(n):
+        a0, a1, b0, b1 = ring_a[j], ring_a[(j + 1) % n], ring_b[j], ring_b[(j + 1) % n]
+        F += [[a0, b0, a1], [a1, b0, b1]]
+    return F
+
+
+def hemmed_tube(n_around=48, n_outer=30, n_facing=8, radius=0.16, facing_radius=0.153):
+    """A tube (outer layer) whose hem folds inwards into a facing that climbs up inside it.
+
+    Returns
+    -------
+    V : (n,3) float array
+    F : (m,3) int array, consistently wound, outer normals outwards
+    facing : (n,) bool array, the inner layer (facing the body)
+    """
+    theta = np.linspace(0, 2 * np.pi, n_around, endpoint=False)
+    ring = lambda r, y: np.stack([r * np.cos(theta), np.full_like(theta, y), r * np.sin(theta)], 1)  # noqa: E731
+    outer_y = np.linspace(0.1, 0.8, n_outer)
+    facing_y = np.linspace(0.1, 0.3, n_facing)
+    V = np.vstack([ring(radius, y) for y in outer_y] + [ring(facing_radius, y) for y in facing_y])
+    rings = np.arange(len(V)).reshape(-1, n_around)
+    F = []
+    for i in range(n_outer - 1):  # outer layer: outward winding as grid_tube's
+        F += _strip(rings[i], rings[i + 1])
+    F += _strip(rings[n_outer], rings[0])  # the fold at the hem
+    for i in range(n_outer, n_outer + n_facing - 1):  # the facing, wound the other way
+        F += _strip(rings[i + 1], rings[i])
+    facing = np.zeros(len(V), dtype=bool)
+    facing[n_outer * n_around:] = True
+    return V, np.asarray(F, dtype=np.int64), facing
+
+
+def tube_body():
+    Vb, Fb = grid_tube(48, 40, 0.15, 1.0, depth=1.0)
+    return Vb, Fb, body_weights(Vb)
+
+
+def test_hemmed_tube_is_wound_consistently():
+    V, F, facing = hemmed_tube()
+    N = igl.per_vertex_normals(V, F)
+    radial = V[:, [0, 2]] / np.linalg.norm(V[:, [0, 2]], axis=1, keepdims=True)
+    along = np.einsum("ij,ij->i", N[:, [0, 2]], radial)
+    interior = np.abs(V[:, 1] - 0.1) > 1e-9  # away from the fold
+    assert np.all(along[interior & ~facing] > 0.9)
+    assert np.all(along[interior & facing & (V[:, 1] < 0.29)] < -0.9)
+
+
+def test_facing_of_a_hem_is_matched_as_an_inner_layer():
+    Vb, Fb, Wb = tube_body()
+    V, F, facing = hemmed_tube()
+    result = transfer_weights(Vb, Fb, Wb, V, F)
+    inner = facing & (V[:, 1] > 0.11) & (V[:, 1] < 0.29)  # not the fold or the top edge
+    assert result.inner_layer[inner].all()
+    assert result.matched[inner].all() and not result.rejected_angle[inner].any()
+    assert not result.inner_layer[~facing].any()
+    off = transfer_weights(Vb, Fb, Wb, V, F, TransferSettings(inner_layers=False))
+    assert not off.inner_layer.any()
+    assert off.rejected_angle[inner].all() and off.inpainted[inner].all()
+
+
+def test_inner_layer_copies_the_body_under_it():
+    Vb, Fb, Wb = tube_body()
+    V, F, facing = hemmed_tube()
+    body = BodySurface(Vb, Fb, Wb)
+    result = transfer_weights(None, None, None, V, F, TransferSettings(smooth_steps=0), body=body)
+    inner = facing & (V[:, 1] > 0.11) & (V[:, 1] < 0.29)
+    # The body's weights vary only along Y: the facing must carry those of its own height.
+    expected = body_weights(V[inner])
+    top = np.argmax(expected, axis=1)
+    assert np.all(np.argmax(result.weights[inner], axis=1) == top)
+
+
+def sleeve_beside_torso(with_arm):
+    """A torso tube, optionally an arm tube beside it, and a sleeve around the arm.
+
+    The sleeve's torso side faces the torso (opposite normals, within D); behind
+    it, along its inward normal, lies the arm and then the sleeve's far side.
+    """
+    Vt, Ft = grid_tube(48, 40, 0.15, 1.0, depth=1.0)
+    parts = [(Vt, Ft)]
+    if with_arm:
+        Va, Fa = grid_tube(24, 40, 0.025, 1.0, depth=1.0)
+        parts.append((Va + [0.21, 0.0, 0.0], Fa))
+    offsets = np.cumsum([0] + [len(v) for v, _ in parts])
+    Vb = np.vstack([v for v, _ in parts])
+    Fb = np.vstack([f + o for (_, f), o in zip(parts, offsets)])
+    Vs, Fs = grid_tube(32, 40, 0.045, 1.0, depth=1.0)
+    return Vb, Fb, body_weights(Vb), Vs + [0.21, 0.0, 0.0], Fs
+
+
+@pytest.mark.parametrize("with_arm", [True, False])
+def test_a_limb_behind_a_sleeve_is_not_an_outer_layer(with_arm):
+    Vb, Fb, Wb, Vs, Fs = sleeve_beside_torso(with_arm)
+    body = BodySurface(Vb, Fb, Wb)
+    N = igl.per_vertex_normals(Vs, Fs)
+    torso_side = np.flatnonzero((Vs[:, 0] < 0.17) & (Vs[:, 1] > 0.05) & (Vs[:, 1] < 0.95))
+    assert torso_side.size >= 20
+    # The sleeve's far side lies 9 cm behind its torso side: within reach 0.1 in both cases.
+    behind = layers.outer_layer_behind(layers.RayTarget(Vs, Fs), N, torso_side, 0.1,
+                                       layers.RayTarget(body.V, body.F, body.igl_tree()))
+    assert not behind.any() if with_arm else behind.all()
+
+
+def test_sleeve_around_an_arm_gets_no_inner_layer():
+    Vb, Fb, Wb, Vs, Fs = sleeve_beside_torso(with_arm=True)
+    result = transfer_weights(Vb, Fb, Wb, Vs, Fs)
+    assert result.rejected_angle.sum() >= 20  # its torso side faces the torso ...
+    assert not result.inner_layer.any()       # ... but has the arm behind it
+
+
+def test_lone_candidates_are_dropped():
+    Vb, Fb, Wb = tube_body()
+    V, F, facing = hemmed_tube()
+    body = BodySurface(Vb, Fb, Wb)
+    lonely = np.zeros(len(V), dtype=bool)
+    lonely[np.flatnonzero(facing & (np.abs(V[:, 1] - 0.2) < 0.02))[::6]] = True
+    m = {"cos": np.where(lonely, -1.0, 1.0), "inside": np.zeros(len(V), bool),
+         "within_distance": lonely.copy(), "within_angle": ~lonely, "matched": np.zeros(len(V), bool)}
+    N = igl.per_vertex_normals(V, F)
+    assert layers.inner_layer_points(V, F, N, m, body, 0.02, 30.0).size == 0
+    m["matched"] = facing & ~lonely  # the same points amid matched neighbours are kept
+    kept = layers.inner_layer_points(V, F, N, m, body, 0.02, 30.0)
+    assert np.array_equal(kept, np.flatnonzero(lonely))
+
+
+def test_neighbour_support_matches_a_loop_over_unique_neighbours():
+    rng = np.random.default_rng(3)
+    V, F = grid_tube(12, 6, 1.0, 1.0)
+    F = np.vstack([F, [[0, 1, 70]]])  # a stray face adds neighbours, not duplicates
+    V = np.vstack([V, [[2.0, 2.0, 2.0]]])
+    matched = rng.random(len(V)) < 0.5
+    points = np.array([0, 1, 5, 13, 40, 70, 71])
+    got = layers.neighbour_support(F, len(V), matched, points)
+    for k, p in enumerate(points):
+        ring = {int(q) for f in F if p in f for q in f if q != p}
+        expected = np.mean([matched[q] for q in ring]) if ring else 0.0
+        assert got[k] == pytest.approx(expected)
+
+
+def _brute_first_hits(V, F, origins, directions, max_t):
+    """Möller-Trumbore against every triangle: (face, t), -1 / inf where none within max_t."""
+    v0, e1, e2 = V[F[:, 0]], V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]
+    faces, ts = [], []
+    for o, d in zip(origins, directions):
+        p = np.cross(d, e2)
+        det = np.einsum("ij,ij->i", e1, p)
+        ok = np.abs(det) > 1e-14
+        inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+        s = o - v0
+        u = np.einsum("ij,ij->i", s, p) * inv
+        q = np.cross(s, e1)
+        v = (q @ d) * inv
+        t = np.einsum("ij,ij->i", e2, q) * inv
+        hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0) & (t <= max_t)
+        if hit.any():
+            k = np.flatnonzero(hit)[np.argmin(t[hit])]
+            faces.append(k)
+            ts.append(t[k])
+        else:
+            faces.append(-1)
+            ts.append(np.inf)
+    return np.array(faces), np.array(ts)
+
+
+def ray_queries(seed, n):
+    rng = np.random.default_rng(seed)
+    origins = rng.uniform([-0.2, 0.1, -0.2], [0.2, 0.9, 0.2], size=(n, 3))
+    directions = rng.normal(size=(n, 3))
+    directions[: n // 10, 1] = 0.0  # some parallel to the rings' planes
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    return origins, directions
+
+
+def test_first_hits_agree_with_a_brute_force_ray_cast():
+    V, F = grid_tube(20, 12, 0.3, 1.0)
+    target = layers.RayTarget(V, F)
+    origins, directions = ray_queries(7, 300)
+    for max_t in (0.15, 10.0):
+        face, t = target.first_hits(origins, directions, max_t)
+        brute_face, brute_t = _brute_first_hits(V, F, origins, directions, max_t)
+        assert np.array_equal(np.isfinite(t), np.isfinite(brute_t))
+        hit = np.isfinite(t)
+        assert np.allclose(t[hit], brute_t[hit], rtol=1e-6, atol=1e-9)  # libigl intersects in single precision
+        assert np.all(face[~hit] == -1)
+    empty = target.first_hits(np.zeros((0, 3)), np.zeros((0, 3)), 1.0)
+    assert empty[0].size == 0 and empty[1].size == 0
+    assert layers.RayTarget(V, F[:0]).first_hits(origins, directions, 1.0)[0].max() == -1
+
+
+def test_faces_near_keeps_every_face_a_short_ray_can_reach():
+    V, F = grid_tube(40, 30, 0.3, 1.0)
+    rng = np.random.default_rng(5)
+    points = rng.choice(len(V), 25, replace=False)
+    radius = 0.08
+    kept = layers.faces_near(V, F, points, radius)
+    assert 0 < kept.size < len(F)
+    directions = rng.normal(size=(len(points) * 40, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    origins = np.repeat(V[points], 40, axis=0)
+    whole, t = layers.RayTarget(V, F).first_hits(origins, directions, radius)
+    part, t_part = layers.RayTarget(V, F[kept]).first_hits(origins, directions, radius)
+    assert np.array_equal(np.isfinite(t), np.isfinite(t_part))
+    assert np.array_equal(whole[whole >= 0], kept[part[part >= 0]])
+    # Every face with a corner within the radius of a point is kept.
+    close = np.linalg.norm(V[F][:, :, None, :] - V[points][None, None], axis=3).min(axis=(1, 2)) <= radius
+    assert np.isin(np.flatnonzero(close), kept).all()
