@@ -101,7 +101,7 @@ class TransferSettings:
     allow_flipped_normals: bool = False
     inner_layers: bool = True
     smooth_steps: int = 3
-    smooth_strength: float = 0.2
+    smooth_strength: float = 0.1
     max_influences: int = 0
     prune: str = "smooth"
     dirichlet_weight: float = 300.0

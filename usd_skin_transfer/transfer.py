@@ -277,7 +277,8 @@ def transfer_weights(V_body, F_body, W_body, V_garment, F_garment, settings=None
     _stage("smoothing")
     t0 = time.perf_counter()
     A, region = state.regions.result()
-    region &= state.labels >= 0
+    # Inner layers lie on the body along their whole width: smoothing would blend them all into their rims.
+    region &= (state.labels >= 0) & ~state.inner_layer
     W = smoothing.smooth(state.W, state.F, region, settings.smooth_steps, settings.smooth_strength, adjacency_matrix=A)
     state.timings["smoothing"] = time.perf_counter() - t0
     _stage("influences")
