@@ -59,6 +59,7 @@ FIELD_VALUES = {
     "max_angle": ("skinTransfer:maxAngle", 10.0, 20.0, 40.0, 50.0),
     "max_influences": ("skinTransfer:maxInfluences", 1, 2, 3, 4),
     "allow_flipped_normals": ("skinTransfer:allowFlippedNormals", True, False, True, True),
+    "inner_layers": ("skinTransfer:innerLayers", False, True, False, False),
     "smooth_steps": ("skinTransfer:smoothSteps", 1, 2, 3, 4),
 }
 

@@ -83,6 +83,7 @@ PROPERTIES = {p.name: p for p in (
     _prop("maxAngle", "float", "max_angle"),
     _prop("maxInfluences", "int", "max_influences"),
     _prop("allowFlippedNormals", "bool", "allow_flipped_normals"),
+    _prop("innerLayers", "bool", "inner_layers"),
     _prop("smoothSteps", "int", "smooth_steps"),
 )}
 #: Python-side fallbacks of the attributes, used whether or not USD knows the schema.
