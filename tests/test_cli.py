@@ -51,7 +51,7 @@ def test_overwrite_alias_settings_flags_and_report(char, tmp_path, capsys):
     report = tmp_path / "r.json"
     argv = [str(path), "--overwrite", "--garment", c.garments[1], "--report", str(report),
             "--report-dir", str(tmp_path / "rd"), "--max-influences", "3", "--max-angle", "45",
-            "--no-allow-flipped-normals", "--smooth-steps", "2", "--prune", "hard",
+            "--no-allow-flipped-normals", "--no-inner-layers", "--smooth-steps", "2", "--prune", "hard",
             "--island-policy", "auto", "--solver", "scipy", "--dirichlet-weight", "0.01",
             "--smooth-strength", "0.3", "--max-distance-ratio", "0.1", "--quiet"]
     assert main(argv) == 0
@@ -60,6 +60,8 @@ def test_overwrite_alias_settings_flags_and_report(char, tmp_path, capsys):
     g = data["garments"][0]
     assert g["status"] == "bound" and g["influences"] == 3
     assert g["settings"]["solver"] == "scipy" and g["sources"]["max_angle"] == "cli"
+    assert g["settings"]["inner_layers"] is False and g["sources"]["inner_layers"] == "cli"
+    assert g["inner_layer"] == 0
     assert json.loads((tmp_path / "rd" / "report.json").read_text()) == data
 
 

@@ -3,9 +3,12 @@
 import igl
 import numpy as np
 import pytest
+from pxr import Sdf, Usd
+
+import usdbuild
 
 from meshes import body_weights, grid_tube
-from usd_skin_transfer import TransferSettings, transfer_weights
+from usd_skin_transfer import TransferSettings, transfer_stage, transfer_weights
 from usd_skin_transfer import layers
 from usd_skin_transfer.matching import BodySurface
 
@@ -20,7 +23,7 @@ def _strip(ring_a, ring_b):
     return F
 
 
-def hemmed_tube(n_around=48, n_outer=30, n_facing=8, radius=0.16, facing_radius=0.153):
+def hemmed_tube(n_around=48, n_outer=30, n_facing=8, radius=0.16, facing_radius=0.153, y0=0.1, height=0.7):
     """A tube (outer layer) whose hem folds inwards into a facing that climbs up inside it.
 
     Returns
@@ -31,8 +34,8 @@ def hemmed_tube(n_around=48, n_outer=30, n_facing=8, radius=0.16, facing_radius=
     """
     theta = np.linspace(0, 2 * np.pi, n_around, endpoint=False)
     ring = lambda r, y: np.stack([r * np.cos(theta), np.full_like(theta, y), r * np.sin(theta)], 1)  # noqa: E731
-    outer_y = np.linspace(0.1, 0.8, n_outer)
-    facing_y = np.linspace(0.1, 0.3, n_facing)
+    outer_y = np.linspace(y0, y0 + height, n_outer)
+    facing_y = np.linspace(y0, y0 + 0.2 * height / 0.7, n_facing)
     V = np.vstack([ring(radius, y) for y in outer_y] + [ring(facing_radius, y) for y in facing_y])
     rings = np.arange(len(V)).reshape(-1, n_around)
     F = []
@@ -220,3 +223,31 @@ def test_faces_near_keeps_every_face_a_short_ray_can_reach():
     # Every face with a corner within the radius of a point is kept.
     close = np.linalg.norm(V[F][:, :, None, :] - V[points][None, None], axis=3).min(axis=(1, 2)) <= radius
     assert np.isin(np.flatnonzero(close), kept).all()
+
+
+def _hemmed_character(tmp_path):
+    path = tmp_path / "char.usda"
+    c = usdbuild.make_character(str(path), garments=())
+    V, F, _ = hemmed_tube(n_around=24, n_outer=12, n_facing=5, y0=1.0, height=0.45)
+    stage = Usd.Stage.Open(str(path))
+    usdbuild.add_garment(stage, "/Char/Garments/Dress", V, np.full(len(F), 3), F.ravel(), skeleton=c.skeleton)
+    stage.GetRootLayer().Save()
+    del stage
+    return path
+
+
+def test_stage_report_counts_inner_layers_and_the_schema_turns_them_off(tmp_path):
+    path = _hemmed_character(tmp_path)
+    on = transfer_stage(path, tmp_path / "on.usda")
+    dress, = on.garments
+    assert dress.status == "bound" and dress.inner_layer > 20
+    assert dress.settings["inner_layers"] is True
+    stage = Usd.Stage.Open(str(path))
+    stage.GetPrimAtPath("/Char/Garments/Dress").CreateAttribute(
+        "skinTransfer:innerLayers", Sdf.ValueTypeNames.Bool).Set(False)
+    stage.GetRootLayer().Save()
+    del stage
+    off, = transfer_stage(path, tmp_path / "off.usda").garments
+    assert off.status == "bound" and off.inner_layer == 0
+    assert off.rejected_angle >= dress.inner_layer
+    assert off.sources["inner_layers"] == "prim"
