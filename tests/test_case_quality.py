@@ -1,0 +1,49 @@
+"""The quality bar of benchmarks/quality.py holds on every garment of the real cases.
+
+The cases live in ../shared/cases (skipped when absent); the sample character is
+scored with them. This is the regression guard for the bar, not its measurement:
+benchmarks/quality.py prints the numbers.
+"""
+
+import argparse
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
+
+
+def _quality_module():
+    sys.path.insert(0, str(BENCHMARKS))
+    try:
+        spec = importlib.util.spec_from_file_location("quality_benchmark", BENCHMARKS / "quality.py")
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        return module
+    finally:
+        sys.path.remove(str(BENCHMARKS))
+
+
+@pytest.fixture(scope="module")
+def rows(shared_cases):
+    quality = _quality_module()
+    return quality, quality.run(argparse.Namespace(case=None, pictures=None))
+
+
+def test_every_case_garment_clears_the_bar(rows):
+    quality, judged = rows
+    judged = [r for r in judged if "verdict" in r]
+    assert len(judged) >= 26
+    failing = {f"{r['case']} {r['garment']}": [k for k, v in r["verdict"].items() if v["ok"] is False]
+               for r in judged if not quality._passes(r)}
+    assert failing == {}
+
+
+def test_the_layered_dress_follows_the_body_and_beats_its_authors_there(rows):
+    _, judged = rows
+    dress, = [r for r in judged if r["case"] == "rpm_dress_heels" and r["garment"].endswith("Outfit_Top")]
+    ours, author = dress["methods"]["ours"], dress["methods"]["author"]
+    assert ours["follow"] <= 0.005 < author["follow"]
+    assert ours["stretch_p999"] < author["stretch_p999"]
