@@ -251,3 +251,16 @@ def test_stage_report_counts_inner_layers_and_the_schema_turns_them_off(tmp_path
     assert off.status == "bound" and off.inner_layer == 0
     assert off.rejected_angle >= dress.inner_layer
     assert off.sources["inner_layers"] == "prim"
+
+
+def test_points_without_a_normal_are_never_inner_layers():
+    Vb, Fb, Wb = tube_body()
+    V, F, facing = hemmed_tube()
+    body = BodySurface(Vb, Fb, Wb)
+    N = igl.per_vertex_normals(V, F)
+    inner = np.flatnonzero(facing & (np.abs(V[:, 1] - 0.2) < 0.02))
+    N[inner] = 0.0
+    m = {"cos": np.where(facing, -1.0, 1.0), "inside": np.ones(len(V), bool),
+         "within_distance": np.ones(len(V), bool), "within_angle": ~facing, "matched": ~facing}
+    kept = layers.inner_layer_points(V, F, N, m, body, 0.02, 30.0)
+    assert kept.size > 0 and not np.isin(inner, kept).any()

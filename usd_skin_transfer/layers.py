@@ -219,7 +219,8 @@ def inner_layer_points(V, F, N, m, body, max_distance, max_angle):
     (k,) int64 array of vertex ids, sorted
     """
     facing_body = -m["cos"] >= np.cos(np.radians(max_angle)) - 1e-12
-    candidates = np.flatnonzero(m["within_distance"] & ~m["within_angle"] & (facing_body | m["inside"]))
+    defined = np.abs(N).sum(axis=1) > 0  # an undefined normal gives no ray to cast
+    candidates = np.flatnonzero(m["within_distance"] & ~m["within_angle"] & (facing_body | m["inside"]) & defined)
     if candidates.size == 0:
         return candidates
     reach = LAYER_REACH * max_distance
