@@ -185,3 +185,14 @@ def test_installed_command(char, tmp_path):
     # The fixture's stage keeps the layer open in this process: reread what the command wrote.
     Sdf.Layer.Find(str(path)).Reload(force=True)
     assert_verified(path, c.garments, c.skeleton)
+
+
+def test_summary_line_shows_the_total_time_once_and_inner_layers():
+    from usd_skin_transfer.report import GarmentReport, summary_line
+
+    g = GarmentReport("/Char/Garments/Dress", "bound", points=10, matched=6, inpainted=4,
+                      inner_layer=3, influences=4, timings={"closest_point": 0.1, "solve": 0.05, "total": 0.25})
+    line = summary_line(g)
+    assert line.endswith("K=4, 0.25s") and "6 matched (3 as inner layers), 4 inpainted" in line
+    plain = GarmentReport("/Char/Garments/Shirt", "bound", points=10, matched=10, timings={"solve": 0.5})
+    assert "as inner layers" not in summary_line(plain) and summary_line(plain).endswith("0.50s")

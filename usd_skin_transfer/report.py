@@ -177,9 +177,12 @@ def summary_line(garment):
     """
     head = f"{garment.status:8s} <{garment.path}>"
     if garment.status in ("bound", "dry-run"):
-        return (f"{head}: {garment.points} points, {garment.matched} matched, "
+        # "total" already holds the stages; summing it with them counted the time twice.
+        seconds = garment.timings.get("total", sum(garment.timings.values()))
+        layered = f" ({garment.inner_layer} as inner layers)" if garment.inner_layer else ""
+        return (f"{head}: {garment.points} points, {garment.matched} matched{layered}, "
                 f"{garment.inpainted} inpainted, {garment.fallback} fallback, "
-                f"K={garment.influences}, {sum(garment.timings.values()):.2f}s")
+                f"K={garment.influences}, {seconds:.2f}s")
     return f"{head}: {garment.reason}" if garment.reason else head
 
 
