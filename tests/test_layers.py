@@ -264,3 +264,12 @@ def test_points_without_a_normal_are_never_inner_layers():
          "within_distance": np.ones(len(V), bool), "within_angle": ~facing, "matched": ~facing}
     kept = layers.inner_layer_points(V, F, N, m, body, 0.02, 30.0)
     assert kept.size > 0 and not np.isin(inner, kept).any()
+
+
+def test_inpaint_mask_wins_over_inner_layers():
+    Vb, Fb, Wb = tube_body()
+    V, F, facing = hemmed_tube()
+    mask = facing & (V[:, 1] < 0.2)
+    result = transfer_weights(Vb, Fb, Wb, V, F, inpaint_mask=mask)
+    assert not result.inner_layer[mask].any() and result.inpainted[mask].all()
+    assert result.inner_layer[facing & ~mask & (V[:, 1] > 0.22) & (V[:, 1] < 0.29)].all()

@@ -62,7 +62,7 @@ class _Solve:
         normals = vertex_normals(V, self.F_oriented)
         self.m = match(body, V, normals, max_distance, settings.max_angle, settings.allow_flipped_normals)
         self.flipped_pieces, normals = self._orient_pieces(normals)
-        self.inner_layer = self._inner_layers(body, normals)
+        self.inner_layer = self._inner_layers(body, normals, mask)
         self.timings["closest_point"] = time.perf_counter() - started
         self.masked = mask & self.m["matched"]
         self.known = self.m["matched"] & ~mask
@@ -89,12 +89,13 @@ class _Solve:
             self.m["matched"] = ok & self.m["within_distance"]
         return int(flip.sum()), normals
 
-    def _inner_layers(self, body, normals):
+    def _inner_layers(self, body, normals, mask):
         # The inner layer of a garment with thickness faces the body: matched, not inpainted.
         inner = np.zeros(len(self.V), dtype=bool)
         if self.settings.inner_layers:
             inner[layers.inner_layer_points(self.V, self.F_oriented, normals, self.m, body, self.D,
                                             self.settings.max_angle)] = True
+            inner &= ~mask  # the artist's inpaint mask wins
             self.m["within_angle"] = self.m["within_angle"] | inner
             self.m["matched"] = self.m["matched"] | inner
         return inner
