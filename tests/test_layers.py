@@ -241,6 +241,7 @@ def test_stage_report_counts_inner_layers_and_the_schema_turns_them_off(tmp_path
     on = transfer_stage(path, tmp_path / "on.usda")
     dress, = on.garments
     assert dress.status == "bound" and dress.inner_layer > 20
+    assert dress.verification == []  # UsdSkel's own skinning and UsdValidation on the written binding
     assert dress.settings["inner_layers"] is True
     stage = Usd.Stage.Open(str(path))
     stage.GetPrimAtPath("/Char/Garments/Dress").CreateAttribute(
