@@ -20,6 +20,7 @@ Measured on the evaluation cases in docs/quality.md.
 import igl
 import numpy as np
 
+from .matching import face_normals
 from .settings import TOLERANCES
 
 #: How far behind a point its outer layer may lie, in D.
@@ -28,11 +29,6 @@ LAYER_REACH = 2.0
 NEIGHBOUR_SUPPORT = 0.5
 # Grids for the face culling stay below this many cells (more: no culling).
 _MAX_CELLS = 2e7
-
-
-def face_normals(V, F):
-    """Unnormalised face normals (cross products), (m,3) float64 (V (n,3), F (m,3))."""
-    return np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
 
 
 class RayTarget:

@@ -54,7 +54,7 @@ def vertex_normals(V, F):
 
 def _face_normal_sums(V, F):
     """Per-point sums of face normals (n,3) and of their lengths (n,), in numpy."""
-    face_n = _face_normals(V, F)
+    face_n = face_normals(V, F)
     face_len = np.linalg.norm(face_n, axis=1)
     # bincount adds in input order, corner 0 of every face first: the sums of
     # np.add.at corner by corner, bit for bit, at a fraction of its cost.
@@ -63,8 +63,8 @@ def _face_normal_sums(V, F):
     return N, np.bincount(corners, np.tile(face_len, 3), len(V)).astype(float)
 
 
-def _face_normals(V, F):
-    """(m,3) unnormalised face normals, length 2·area (area weighting); no (m,3,3) gather."""
+def face_normals(V, F):
+    """(m,3) unnormalised face normals, length 2·area (area weighting); no (m,3,3) gather (V (n,3), F (m,3))."""
     first = V[F[:, 0]]
     return np.cross(V[F[:, 1]] - first, V[F[:, 2]] - first)
 
