@@ -1,7 +1,7 @@
 """The array front door: :func:`transfer_weights` and its :class:`TransferResult`.
 
-Stages: clean-up (weld, orient) → closest-point match → anchors for unmatched
-pieces → inpainting → smoothing → influence limiting → back to the original points.
+Stages: clean-up (weld, orient) → closest-point match → inner layers → anchors for
+unmatched pieces → inpainting → smoothing → influence limiting → back to the original points.
 """
 
 import logging
