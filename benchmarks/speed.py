@@ -41,7 +41,7 @@ VARIANTS = ("ours", "plain")
 #: Minimum speed-up per size (None: reported only) and the 1M time limit (s).
 TARGET_RATIO = {50_000: 3.0, 200_000: 4.0, 1_000_000: 6.0}
 TARGET_SECONDS = {1_000_000: 10.0}
-STAGES = ("closest_point", "laplacian", "factorization", "solve", "smoothing", "influences")
+STAGES = ("closest_point", "inner_layers", "laplacian", "factorization", "solve", "smoothing", "influences")
 WARMUP_SIZE = 2_000
 #: Garment size from which ours loads numba itself (orientation, smoothing);
 #: its children load it in the warm-up, the others never load it.

@@ -72,6 +72,7 @@ def test_facing_of_a_hem_is_matched_as_an_inner_layer():
     assert result.inner_layer[inner].all()
     assert result.matched[inner].all() and not result.rejected_angle[inner].any()
     assert not result.inner_layer[~facing].any()
+    assert result.timings["inner_layers"] >= 0.0
     off = transfer_weights(Vb, Fb, Wb, V, F, TransferSettings(inner_layers=False))
     assert not off.inner_layer.any()
     assert off.rejected_angle[inner].all() and off.inpainted[inner].all()

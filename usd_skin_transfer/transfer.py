@@ -62,8 +62,10 @@ class _Solve:
         normals = vertex_normals(V, self.F_oriented)
         self.m = match(body, V, normals, max_distance, settings.max_angle, settings.allow_flipped_normals)
         self.flipped_pieces, normals = self._orient_pieces(normals)
-        self.inner_layer = self._inner_layers(body, normals, mask)
         self.timings["closest_point"] = time.perf_counter() - started
+        started = time.perf_counter()
+        self.inner_layer = self._inner_layers(body, normals, mask)
+        self.timings["inner_layers"] = time.perf_counter() - started
         self.masked = mask & self.m["matched"]
         self.known = self.m["matched"] & ~mask
         self.mask = mask
