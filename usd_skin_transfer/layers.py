@@ -9,7 +9,7 @@ on the body and must follow it. Such a point is matched anyway when
   inside the body (the inner layer sinks into it);
 * the garment's own outer layer lies behind it: a ray from it along its
   negative normal meets a garment face turned the same way as the ray within
-  ``reach`` × D, without entering the body first (a sleeve facing the torso
+  ``LAYER_REACH`` × D, without entering the body first (a sleeve facing the torso
   has the arm behind it, not a layer);
 * at least half of its mesh neighbours are matched with it: a lone point that
   copies the body amid inpainted ones makes a spike in the weights.
