@@ -20,6 +20,7 @@ Measured on the evaluation cases in docs/quality.md.
 import igl
 import numpy as np
 
+from . import neighbourhood
 from .matching import face_normals
 from .settings import TOLERANCES
 
@@ -179,16 +180,10 @@ def neighbour_support(F, n, matched, points):
     """
     is_point = np.zeros(n, dtype=bool)
     is_point[points] = True
-    around = F[is_point[F].any(axis=1)]  # only the faces touching the points
-    tail = np.concatenate([around[:, 0], around[:, 1], around[:, 2], around[:, 1], around[:, 2], around[:, 0]])
-    head = np.concatenate([around[:, 1], around[:, 2], around[:, 0], around[:, 0], around[:, 1], around[:, 2]])
-    # Each neighbour once: an interior edge lies in two faces, a boundary edge in one.
-    edges = np.unique(np.stack([tail, head], axis=1)[is_point[tail]], axis=0)
-    slot = np.full(n, -1, dtype=np.int64)
-    slot[points] = np.arange(len(points))
-    degree = np.bincount(slot[edges[:, 0]], minlength=len(points))
-    support = np.bincount(slot[edges[:, 0]], weights=matched[edges[:, 1]], minlength=len(points))
-    return support / np.maximum(degree, 1)
+    # The adjacency of the faces touching the points holds each of their neighbours once.
+    ring = neighbourhood.adjacency(F[is_point[F].any(axis=1)], n)[points]
+    degree = np.diff(ring.indptr)
+    return (ring @ matched.astype(np.float64)) / np.maximum(degree, 1)
 
 
 def inner_layer_points(V, F, N, m, body, max_distance, max_angle):
