@@ -1,0 +1,210 @@
+"""Quality metrics for transferred weights, on numpy arrays.
+
+Metrics (all computed by deforming with linear blend skinning in test poses):
+
+* **stretch** — ``|log(posed edge length / rest length)|`` over every garment
+  edge, pooled over poses; p99 says "how stretched", p99.9 says "tearing";
+* **follow** — for garment points near the body, how much their distance to
+  the body surface point they sat on changes when posed (p95, relative to the
+  garment's size): a rigidly weighted garment stretches nothing but leaves
+  the body;
+* **weight error** — half the L1 distance to the author's weights, per vertex.
+
+Per-garment bundles of them (with the baselines and ``--truth`` weights) are
+built in :mod:`usd_skin_transfer.quality.evaluation`.
+"""
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..core.geometry import mesh_edges
+from .reference_matching import interpolate_barycentric, reference_closest_point
+
+#: Fraction of the garment's bbox diagonal used as matching distance D.
+DISTANCE_RATIO = 0.05
+#: Truth rows putting at least this much on joints the body never uses are unreliable.
+UNRELIABLE_MASS = 0.05
+
+
+def _homogeneous(points):
+    """(n,3) -> (n,4) with a trailing column of ones."""
+    P = np.asarray(points, dtype=np.float64)
+    return np.hstack([P, np.ones((len(P), 1))])
+
+
+def lbs(points, weights, skinning_transforms):
+    """Linear blend skinning with row vectors, as UsdSkel does it (no renormalising).
+
+    Parameters
+    ----------
+    points : (n, 3) float array
+        Rest points in skeleton space.
+    weights : (n, J) float array or scipy sparse matrix
+        Skin weights in skeleton joint order.
+    skinning_transforms : (J, 4, 4) float array
+        ``inv(bind_j) · posed_j`` per joint, row-vector convention.
+
+    Returns
+    -------
+    (n, 3) float64 array
+        ``p'_i = Σ_j w_ij · ([p_i, 1] · X_j)[:3]``.
+    """
+    W = sp.coo_matrix(weights)
+    X = np.asarray(skinning_transforms, dtype=np.float64)
+    rows, cols, vals = W.row, W.col, W.data
+    Ph = _homogeneous(points)
+    moved = np.einsum("ni,nik->nk", Ph[rows], X[cols][:, :, :3])
+    out = np.zeros((len(Ph), 3))
+    np.add.at(out, rows, vals[:, None] * moved)
+    return out
+
+
+def stretch(points, faces, weights, poses):
+    """Edge stretch of a skinned mesh over a set of poses.
+
+    Parameters
+    ----------
+    points : (n, 3) float array
+    faces : (m, 3) int array
+    weights : (n, J) float array or scipy sparse
+    poses : sequence of Pose
+        Objects with ``skinning_transforms`` (J, 4, 4).
+
+    Returns
+    -------
+    dict
+        ``p99``, ``p999`` (floats, pooled over all poses and edges),
+        ``per_edge`` (E,) maximum over poses, ``per_pose`` (P, E),
+        ``edges`` (E, 2), ``face_edges`` (m, 3); degenerate rest edges score 0.
+        Percentiles are NaN when the weights produce NaN points and inf when
+        an edge collapses to zero length.
+    """
+    edges, face_edges = mesh_edges(faces)
+    P = np.asarray(points, dtype=np.float64)
+    rest = np.linalg.norm(P[edges[:, 0]] - P[edges[:, 1]], axis=1)
+    ok = rest > 1e-9 * max(np.ptp(P, axis=0).max(), 1e-300)
+    per_pose = np.zeros((len(poses), len(edges)))
+    for k, pose in enumerate(poses):
+        Q = lbs(P, weights, pose.skinning_transforms)
+        posed = np.linalg.norm(Q[edges[:, 0]] - Q[edges[:, 1]], axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            per_pose[k, ok] = np.abs(np.log(posed[ok] / rest[ok]))
+    pooled = per_pose[:, ok].ravel()
+    p99, p999 = _percentiles(pooled, (99.0, 99.9))
+    return {"p99": p99, "p999": p999, "per_edge": per_pose.max(axis=0) if len(poses) else
+            np.zeros(len(edges)), "per_pose": per_pose, "edges": edges, "face_edges": face_edges}
+
+
+def _percentiles(values, qs):
+    """Percentiles of ``values``; all NaN if any is NaN or there are none, all inf if any is inf."""
+    if len(values) == 0 or np.isnan(values).any():
+        return tuple(float("nan") for _ in qs)
+    if np.isinf(values).any():
+        return tuple(float("inf") for _ in qs)
+    return tuple(float(v) for v in np.percentile(values, qs))
+
+
+def follow(garment_points, garment_weights, body_points, body_faces, body_weights, poses, D):
+    """How well garment points near the body keep their distance to it when posed.
+
+    Parameters
+    ----------
+    garment_points : (n, 3) float array
+    garment_weights : (n, J) float array or scipy sparse
+    body_points : (nb, 3) float array
+    body_faces : (mb, 3) int array
+    body_weights : (nb, J) float array or scipy sparse
+    poses : sequence of Pose
+    D : float
+        Matching distance; points within ``D / 2`` of the body at rest count.
+
+    Returns
+    -------
+    float
+        95th percentile (over near points and poses) of ``| |g' − b'| − |g − b| |``
+        divided by the garment's largest bounding-box side, where ``b`` is the
+        closest body surface point at rest and ``b'`` the same triangle and
+        barycentrics on the posed body.  NaN when no point is near or values
+        are non-finite.
+    """
+    G = np.asarray(garment_points, dtype=np.float64)
+    F = np.asarray(body_faces, dtype=np.int64)
+    sqrD, tri, bary = reference_closest_point(body_points, F, G)
+    dist = np.sqrt(np.maximum(sqrD, 0.0))
+    near = dist <= 0.5 * D
+    if not near.any() or not poses:
+        return float("nan")
+    Wg = garment_weights[near] if sp.issparse(garment_weights) else np.asarray(garment_weights)[near]
+    tri, bary, rest = tri[near], bary[near], dist[near]
+    changes = []
+    for pose in poses:
+        g = lbs(G[near], Wg, pose.skinning_transforms)
+        body = lbs(body_points, body_weights, pose.skinning_transforms)
+        b = interpolate_barycentric(body, bary, tri, F)
+        changes.append(np.abs(np.linalg.norm(g - b, axis=1) - rest))
+    (p95,) = _percentiles(np.concatenate(changes), (95.0,))
+    return p95 / float(np.ptp(G, axis=0).max())
+
+
+def unused_joints(body_weights):
+    """Joints that carry no weight anywhere on the body.
+
+    Parameters
+    ----------
+    body_weights : (nb, J) float array or scipy sparse
+
+    Returns
+    -------
+    (J,) bool array
+    """
+    totals = np.asarray(abs(body_weights).sum(axis=0)).ravel()
+    return totals <= 0.0
+
+
+def weight_error(W, W_truth, unused_joints_mask=None):
+    """Per-vertex half-L1 distance to the author's weights.
+
+    Parameters
+    ----------
+    W : (n, J) float array or scipy sparse
+        Weights to judge.
+    W_truth : (n, J) float array or scipy sparse
+        The author's weights, same joint order.
+    unused_joints_mask : (J,) bool array, optional
+        Joints the body never uses (see :func:`unused_joints`).
+
+    Returns
+    -------
+    dict
+        ``mean_l1_half`` (0 = identical, 1 = disjoint) over all points and
+        ``mean_l1_half_reliable`` over points whose truth puts less than 5 %
+        on unused joints (NaN when there are none); ``per_vertex`` (n,).
+    """
+    A = W.toarray() if sp.issparse(W) else np.asarray(W, dtype=np.float64)
+    T = W_truth.toarray() if sp.issparse(W_truth) else np.asarray(W_truth, dtype=np.float64)
+    per_vertex = 0.5 * np.abs(A - T).sum(axis=1)
+    reliable = np.ones(len(T), dtype=bool)
+    if unused_joints_mask is not None:
+        reliable = T[:, np.asarray(unused_joints_mask, dtype=bool)].sum(axis=1) < UNRELIABLE_MASS
+    mean_reliable = float(per_vertex[reliable].mean()) if reliable.any() else float("nan")
+    return {"mean_l1_half": float(per_vertex.mean()) if len(T) else float("nan"),
+            "mean_l1_half_reliable": mean_reliable, "per_vertex": per_vertex}
+
+
+def matching_distance(garment_points, ratio=DISTANCE_RATIO):
+    """Matching distance D = ``ratio`` × the garment's bounding-box diagonal.
+
+    Parameters
+    ----------
+    garment_points : (n, 3) float array
+    ratio : float
+
+    Returns
+    -------
+    float
+    """
+    G = np.asarray(garment_points, dtype=np.float64)
+    return ratio * float(np.linalg.norm(np.ptp(G, axis=0)))
+
+
+__all__ = ["follow", "lbs", "matching_distance", "stretch", "unused_joints", "weight_error"]

@@ -1,0 +1,179 @@
+"""Per-garment work done before anything is written: settings, weights, report.
+
+:func:`compute_jobs` turns discovery's plans into :class:`Job` objects (the
+binding to author plus its report) and leaves the stage untouched, so the
+pipeline can refuse to write anything when one garment fails.
+"""
+
+import dataclasses
+import logging
+import os
+import time
+
+from .. import __version__
+from . import authoring, meshdata, schema
+from ..errors import AuthoringError, SkinTransferError, prim_message
+from ..core.matching import BodySurface
+from ..quality.report import GarmentReport
+from ..core.transfer import transfer_weights
+
+log = logging.getLogger(__name__)
+
+
+@dataclasses.dataclass
+class Job:
+    """One garment that will be authored."""
+
+    binding: authoring.GarmentBinding
+    report: GarmentReport
+
+
+def compute_jobs(stage, plans, result, options):
+    """Weights for every garment; raises the first failure after reporting all of them.
+
+    Parameters
+    ----------
+    stage : Usd.Stage
+    plans : list of discovery.CharacterPlan
+    result : StageReport
+        Receives one GarmentReport per garment, in plan order.
+    options : dict
+        ``base`` (TransferSettings), ``overrides`` (dict), ``on_existing``,
+        ``quality`` (bool), ``report_dir`` (path or None), ``truth`` (path of
+        reference weights or None).
+
+    Returns
+    -------
+    list of Job
+        The garments to author (skipped and excluded ones are only reported).
+
+    Raises
+    ------
+    SkinTransferError
+        The first garment failure.
+    """
+    jobs, failures = [], []
+    total = sum(len(plan.garments) for plan in plans)
+    for plan in plans:
+        skeleton = meshdata.read_skeleton(stage, plan.skeleton)
+        if options.get("truth"):
+            from ..quality import evaluation  # only --truth pays for the metrics' imports
+
+            options = dict(options, truth_weights=evaluation.load_truth(options["truth"], skeleton.joints))
+        surfaces = {}
+        for garment in plan.garments:
+            log.info("%s", garment.path, extra={"progress": (len(result.garments) + 1, total)})
+            try:
+                job = _garment(stage, plan, garment, skeleton, surfaces, options)
+            except SkinTransferError as exc:
+                failures.append(exc)
+                reason = str(exc).removeprefix(f"<{garment.path}>: ")
+                result.garments.append(GarmentReport(garment.path, "failed", reason=reason,
+                                                     skeleton=plan.skeleton))
+                continue
+            result.garments.append(job.report if isinstance(job, Job) else job)
+            if isinstance(job, Job):
+                job.report.status = "dry-run" if result.dry_run else "bound"
+                jobs.append(job)
+    if failures:
+        raise failures[0]
+    return jobs
+
+
+def _left_alone(prim, plan, garment, on_existing):
+    """A GarmentReport for an excluded or skipped garment, or None to bind it."""
+    excluded, source = schema.is_excluded(prim)
+    if excluded:
+        return GarmentReport(garment.path, "excluded", skeleton=plan.skeleton,
+                             reason=f"skinTransfer:exclude ({source})")
+    problem = authoring.instance_problem(prim)
+    if problem:
+        raise AuthoringError(prim_message(garment.path, (
+            f"{problem}; make that prim non-instanceable, bind the instanced asset itself, "
+            "or exclude it (skinTransfer:exclude)")))
+    if garment.already_bound and on_existing != "overwrite":
+        if on_existing == "error":
+            raise AuthoringError(prim_message(garment.path, "is already bound "
+                                              "(use --on-existing overwrite or skip)"))
+        return GarmentReport(garment.path, "skipped", skeleton=plan.skeleton, reason="already bound")
+    return None
+
+
+def _garment(stage, plan, garment, skeleton, surfaces, options):
+    """A Job, or a GarmentReport for a garment left alone."""
+    prim = stage.GetPrimAtPath(garment.path)
+    alone = _left_alone(prim, plan, garment, options["on_existing"])
+    if alone is not None:
+        return alone
+    settings, sources = schema.resolve_settings(prim, options["base"], options["overrides"])
+    body, surface = _surface(stage, plan, prim, skeleton, surfaces)
+    arrays = meshdata.read_garment(stage, garment.path, skeleton)
+    mask = schema.inpaint_mask(prim, len(arrays.points))
+    start = time.perf_counter()
+    transfer = _transfer(garment.path, arrays, surface, settings, mask)
+    report = GarmentReport.from_transfer(garment.path, plan.skeleton, transfer, settings, sources,
+                                         time.perf_counter() - start)
+    if options["quality"] or options.get("truth"):
+        truth = options.get("truth_weights", {}).get(garment.path)
+        report.quality = quality_hook(skeleton=skeleton, body=body, garment=arrays,
+                                      result=transfer, settings=settings, truth=truth)
+    if options["report_dir"]:
+        picture_hook(options["report_dir"], skeleton=skeleton, body=body, garment=arrays,
+                     result=transfer)
+    indices, weights = transfer.sparse_influences()
+    custom = {"version": __version__, "settings": dataclasses.asdict(settings)}
+    binding = authoring.GarmentBinding(garment.path, plan.skeleton, tuple(skeleton.joints), indices,
+                                       weights, arrays.geom_bind, body.skinning_method, custom)
+    return Job(binding, report)
+
+
+def _transfer(path, arrays, surface, settings, mask):
+    """``transfer_weights`` on one garment; errors are re-raised naming the prim."""
+    try:
+        return transfer_weights(None, None, None, arrays.points, arrays.triangles, settings,
+                                body=surface, inpaint_mask=mask)
+    except SkinTransferError as exc:
+        text = str(exc)
+        raise type(exc)(text if text.startswith("<") else prim_message(path, text)) from exc
+
+
+def _surface(stage, plan, prim, skeleton, surfaces):
+    """(BodyArrays, BodySurface) for the garment's source bodies, built once per body set."""
+    sources = schema.source_bodies(prim)
+    key = tuple(sources) if sources else plan.bodies
+    if key not in surfaces:
+        body_plan = dataclasses.replace(plan, bodies=key)
+        body = meshdata.read_body(stage, body_plan, skeleton)
+        surfaces[key] = (body, BodySurface(body.points, body.triangles, body.weights))
+    return surfaces[key]
+
+
+def quality_hook(*, skeleton, body, garment, result, settings, truth=None):
+    """Quality metrics for one garment (``GarmentReport.quality``).
+
+    Calls ``evaluation.garment_quality(skeleton=SkeletonInfo, body=BodyArrays,
+    garment=GarmentArrays, result=TransferResult, settings=TransferSettings) -> dict``.
+    """
+    from ..quality import evaluation  # only --quality pays for the metrics' imports
+
+    return evaluation.garment_quality(skeleton=skeleton, body=body, garment=garment,
+                                      result=result, settings=settings, truth=truth)
+
+
+def picture_hook(report_dir, *, skeleton, body, garment, result):
+    """PNG of one garment's transfer in ``report_dir``; skipped (logged) without matplotlib."""
+    try:
+        from ..quality import baselines, pictures, poses
+        test_poses = poses.test_poses(skeleton.joints, skeleton.parents, skeleton.bind_transforms)
+        if not test_poses:
+            return None
+        closest = baselines.closest_point_weights(garment.points, body.points, body.triangles,
+                                                  body.weights)
+        name = garment.path.strip("/").replace("/", "_") + ".png"
+        return pictures.transfer_picture(
+            os.path.join(os.fspath(report_dir), name), garment.path, garment.points,
+            garment.triangles, (result.matched, result.inpainted, result.fallback), closest,
+            result.weights_csr, test_poses)
+    except ImportError as exc:
+        log.warning("no pictures in the report directory: %s", exc)
+    return None

@@ -1,0 +1,268 @@
+"""Layer files on disk: open inputs, write layers all or nothing.
+
+:func:`open_layer` opens an input file with USD's failures raised as
+``InputError``.  Writes go checks first, then temps, then ``os.replace``:
+every layer is exported to a hidden sibling temp file, keeping the file's mode
+and, for ``.usd``, its current encoding; only when every export succeeded are
+the temps moved over their files. On any failure the temps are removed and the
+files are left as they were.
+"""
+
+import filecmp
+import logging
+import os
+import stat
+import tempfile
+
+from pxr import Ar, Sdf, Tf
+
+from ..errors import InputError, SaveError, prim_message
+
+log = logging.getLogger(__name__)
+
+#: Extensions an output layer may have.
+OUTPUT_EXTENSIONS = (".usda", ".usdc", ".usd")
+
+
+# --------------------------------------------------------------------------- opening
+
+
+def open_layer(path):
+    """The root layer of the USD file at ``path``, with USD's failures raised as ``InputError``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+
+    Returns
+    -------
+    Sdf.Layer
+
+    Raises
+    ------
+    InputError
+        ``"<path>: no such file"``, ``"<path>: not a USD file, or it cannot be
+        parsed"`` or ``"<path>: not a readable USD file"``.
+    """
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise InputError(f"{path}: no such file")
+    try:
+        layer = Sdf.Layer.FindOrOpen(path)
+    except Tf.ErrorException as exc:
+        log.debug("cannot open %s: %s", path, exc)
+        # from None: the message says what is wrong; USD's own text is in the debug log.
+        raise InputError(f"{path}: not a USD file, or it cannot be parsed") from None
+    if layer is None:
+        raise InputError(f"{path}: not a readable USD file")
+    return layer
+
+
+# --------------------------------------------------------------------------- checks
+
+
+def _dir_problem(directory):
+    """Why files cannot be created in ``directory``, or None."""
+    if not os.path.isdir(directory):
+        return "directory does not exist"
+    if os.statvfs(directory).f_flag & os.ST_RDONLY:
+        return "read-only filesystem"
+    # Root passes os.access whatever the mode, so read the bits too.
+    if not os.access(directory, os.W_OK) or not os.stat(directory).st_mode & 0o222:
+        return "directory is not writable"
+    return None
+
+
+def _file_problem(path):
+    """Why an existing file ``path`` must not be replaced, or None."""
+    problem = _dir_problem(os.path.dirname(os.path.abspath(path)))
+    if problem is None and os.path.exists(path) and not os.stat(path).st_mode & 0o222:
+        problem = "read-only file"
+    return problem
+
+
+def check_output(stage_path, output):
+    """Raise ``SaveError`` unless ``output`` can be written as an overlay of ``stage_path``.
+
+    Parameters
+    ----------
+    stage_path, output : str
+
+    Raises
+    ------
+    SaveError
+        Wrong extension, ``output`` is the input stage, or it cannot be written.
+    """
+    if os.path.splitext(output)[1].lower() not in OUTPUT_EXTENSIONS:
+        raise SaveError(f"{output}: output must be .usda, .usdc or .usd")
+    if os.path.exists(output) and os.path.samefile(stage_path, output):
+        raise SaveError(f"{output}: is the input stage; choose another output")
+    problem = _file_problem(output)
+    if problem:
+        raise SaveError(f"{output}: cannot write ({problem})")
+
+
+def layer_problem(layer):
+    """Why ``layer`` cannot be saved in place, or None.
+
+    Parameters
+    ----------
+    layer : Sdf.Layer
+
+    Returns
+    -------
+    str or None
+    """
+    if layer.anonymous or not layer.realPath:
+        return "in-memory layer"
+    if Ar.IsPackageRelativePath(layer.identifier) or layer.realPath.lower().endswith(".usdz"):
+        return "inside a .usdz package"
+    if not layer.permissionToSave:
+        return "permission to save is off"
+    return _file_problem(layer.realPath)
+
+
+# --------------------------------------------------------------------------- temps
+
+
+def _first_line(exc):
+    lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+    return lines[-1] if lines else type(exc).__name__
+
+
+def _export_args(path):
+    """Keep a ``.usd`` file in its current encoding (Export would pick crate)."""
+    if os.path.splitext(path)[1].lower() != ".usd" or not os.path.exists(path):
+        return {}
+    return {"format": "usdc" if Sdf.FileFormat.FindById("usdc").CanRead(path) else "usda"}
+
+
+def _file_mode(path):
+    """Mode of the existing file, else what a new file would get under the umask."""
+    if os.path.exists(path):
+        return stat.S_IMODE(os.stat(path).st_mode)
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
+def _remove(paths):
+    for path in paths:
+        if os.path.exists(path):
+            os.remove(path)
+
+
+def _export_temp(layer, path):
+    """Export ``layer`` to a hidden sibling of ``path``; returns the temp path."""
+    directory, name = os.path.split(os.path.abspath(path))
+    stem, ext = os.path.splitext(name)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{stem}.", suffix=ext, dir=directory)
+        os.close(fd)
+    except OSError as exc:
+        raise SaveError(f"{path}: cannot write next to it ({exc.strerror})") from None
+    try:
+        if not layer.Export(tmp, args=_export_args(path)):
+            raise SaveError(f"{path}: export failed")
+        os.chmod(tmp, _file_mode(path))
+    except (OSError, Tf.ErrorException) as exc:
+        _remove([tmp])
+        raise SaveError(f"{path}: cannot be written ({_first_line(exc)})") from None
+    except BaseException:
+        _remove([tmp])
+        raise
+    return tmp
+
+
+# --------------------------------------------------------------------------- saves
+
+
+def replace_layers(layers):
+    """Export every layer to a temp, then replace all their files; reload them.
+
+    Parameters
+    ----------
+    layers : sequence of Sdf.Layer
+        File-backed layers, already checked (see :func:`layer_problem`).
+
+    Returns
+    -------
+    list of str
+        The files written, sorted.
+
+    Raises
+    ------
+    SaveError
+        An export or a replace failed; no temp file is left behind.
+    """
+    temps = []
+    try:
+        for layer in layers:
+            temps.append(_export_temp(layer, layer.realPath))
+        for tmp, layer in zip(temps, layers):
+            os.replace(tmp, layer.realPath)
+    except OSError as exc:
+        raise SaveError(f"{exc.filename}: cannot be replaced ({exc.strerror})") from None
+    finally:
+        _remove(temps)
+    for layer in layers:
+        layer.Reload(force=True)
+    return sorted(layer.realPath for layer in layers)
+
+
+def save_layers(layers, owners):
+    """Check every layer, then :func:`replace_layers`; nothing is written if one fails.
+
+    Parameters
+    ----------
+    layers : sequence of Sdf.Layer
+    owners : dict
+        Layer identifier -> prim path named in the error message.
+
+    Returns and raises as :func:`replace_layers`; a layer that cannot be saved
+    in place (see :func:`layer_problem`) raises ``SaveError`` before any export.
+    """
+    for layer in layers:
+        problem = layer_problem(layer)
+        if problem:
+            raise SaveError(prim_message(owners[layer.identifier], f"cannot save layer "
+                                         f"{layer.identifier}: {problem}; nothing was written"))
+    return replace_layers(layers)
+
+
+def save_overlay(overlay, output):
+    """Write the overlay layer to ``output``; an identical existing file is left alone.
+
+    Parameters
+    ----------
+    overlay : Sdf.Layer
+    output : str
+
+    Returns
+    -------
+    list of str
+        ``[abspath(output)]``, or empty when the file already held the same bytes.
+    """
+    tmp = _export_temp(overlay, output)
+    try:
+        if os.path.exists(output) and filecmp.cmp(tmp, output, shallow=False):
+            log.debug("%s unchanged", output)
+            return []
+        os.replace(tmp, output)
+    finally:
+        _remove([tmp])
+    return [os.path.abspath(output)]
+
+
+def discard_edits(layers):
+    """Drop in-memory edits so later opens in this process see the files.
+
+    Parameters
+    ----------
+    layers : iterable of Sdf.Layer
+    """
+    for layer in layers:
+        try:
+            layer.Reload(force=True)
+        except Tf.ErrorException:
+            log.debug("could not reload %s", layer.identifier)
