@@ -36,9 +36,10 @@ sys.path[:0] = [str(Path(__file__).resolve().parent), str(Path(__file__).resolve
 import numpy as np  # noqa: E402
 
 import _cases  # noqa: E402
-from usd_skin_transfer import baselines, evaluation as ev  # noqa: E402
-from usd_skin_transfer.poses import body_frame, test_poses  # noqa: E402
-from usd_skin_transfer.skeleton_roles import find_roles  # noqa: E402
+from usd_skin_transfer.quality import baselines, evaluation as ev  # noqa: E402
+from usd_skin_transfer.quality.body_axes import body_frame  # noqa: E402
+from usd_skin_transfer.quality.poses import test_poses  # noqa: E402
+from usd_skin_transfer.quality.skeleton_roles import find_roles  # noqa: E402
 
 METHODS = ("ours", "closest", "plain", "author")
 METRICS = ("stretch_p99", "stretch_p999", "follow", "error", "error_reliable")
@@ -51,7 +52,7 @@ def load_ours():
     """``(transfer_weights, BodySurface)`` or None when our transfer is not importable."""
     try:
         from usd_skin_transfer import transfer_weights
-        from usd_skin_transfer.matching import BodySurface
+        from usd_skin_transfer.core.matching import BodySurface
     except Exception as exc:  # noqa: BLE001 - report and carry on with the baselines
         print(f"ours: unavailable ({type(exc).__name__}: {exc})")
         return None
@@ -163,7 +164,7 @@ def _json_safe(x):
 
 
 def _picture(directory, case, garment, weights, status, poses, axes):
-    from usd_skin_transfer.pictures import transfer_picture
+    from usd_skin_transfer.quality.pictures import transfer_picture
 
     path = Path(directory) / f"{case.name}__{garment.path.strip('/').replace('/', '_')}.png"
     transfer_picture(path, f"{case.name} {garment.path}", garment.points, garment.faces, status,

@@ -47,7 +47,7 @@ import scipy.sparse.linalg as spla
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path[:0] = [HERE, os.path.dirname(HERE)]
 import synthetic  # noqa: E402
-from usd_skin_transfer import reference  # noqa: E402
+from usd_skin_transfer.quality import reference, reference_matching  # noqa: E402
 
 SOLVERS = ("igl", "cholmod", "cholmod-amd", "cholmod-nm2", "cholmod-simplicial", "splu", "factorized")
 SMOOTHERS = ("python", "numba", "triangular")
@@ -64,8 +64,8 @@ def build_system(n):
         active joints, ``active`` (k,) int, ``V``, ``F``, ``matched``, ``D``.
     """
     V_body, F_body, W_body, V, F = synthetic.make_case(n)
-    D = reference.reference_distance(V)
-    matched, W_closest = reference.reference_match(V_body, F_body, W_body, V, F, D)
+    D = reference_matching.reference_distance(V)
+    matched, W_closest = reference_matching.reference_match(V_body, F_body, W_body, V, F, D)
     Q = reference.reference_quadratic(V, F)
     known, unknown = np.flatnonzero(matched), np.flatnonzero(~matched)
     A = sp.csc_matrix(Q[unknown][:, unknown])

@@ -54,7 +54,7 @@ def _run(variant, V_body, F_body, W_body, V_garment, F_garment):
         from usd_skin_transfer import transfer_weights
         result = transfer_weights(V_body, F_body, W_body, V_garment, F_garment)
         return result.weights, result.matched, dict(result.timings)
-    from usd_skin_transfer.reference import reference_transfer
+    from usd_skin_transfer.quality.reference import reference_transfer
     W, matched = reference_transfer(V_body, F_body, W_body, V_garment, F_garment)
     return W, matched, {}
 
@@ -77,8 +77,8 @@ def child(variant, case_path, warmup, save_path):
             # machine code (compiling it, on the first run after an install) is a
             # once-per-process cost, paid here as a pipeline pays it on its first
             # large garment.
-            from usd_skin_transfer import kernels
-            with kernels.compiled_everywhere():
+            from usd_skin_transfer.core.native import jit
+            with jit.compiled_everywhere():
                 _run(variant, *small)
         else:
             _run(variant, *small)

@@ -5,7 +5,7 @@ import pytest
 from pxr import Sdf, Usd, UsdGeom, UsdSkel
 
 import usdbuild
-from usd_skin_transfer import authoring, verification
+from usd_skin_transfer.usd import authoring, verification
 from usd_skin_transfer.errors import AuthoringError
 
 K = 4

@@ -188,7 +188,7 @@ def test_installed_command(char, tmp_path):
 
 
 def test_summary_line_shows_the_total_time_once_and_inner_layers():
-    from usd_skin_transfer.report import GarmentReport, summary_line
+    from usd_skin_transfer.quality.report import GarmentReport, summary_line
 
     g = GarmentReport("/Char/Garments/Dress", "bound", points=10, matched=6, inpainted=4,
                       inner_layer=3, influences=4, timings={"closest_point": 0.1, "solve": 0.05, "total": 0.25})

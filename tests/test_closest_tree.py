@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 from meshes import body_and_garment, grid_tube
-from usd_skin_transfer import closest_loops, kernels, matching
-from usd_skin_transfer.matching import BodySurface, match, vertex_normals
+from usd_skin_transfer.core.native import closest_loops, jit
+from usd_skin_transfer.core import matching
+from usd_skin_transfer.core.matching import BodySurface, match, vertex_normals
 
 
 def queries(V, F, seed=0):
@@ -19,9 +20,9 @@ def queries(V, F, seed=0):
 
 
 def compiled_query(V, F, P, leaf_size=closest_loops.LEAF_SIZE, compiled=True):
-    wrap = kernels.compiled if compiled else (lambda f: f)
-    tree = wrap(kernels.bvh_nodes)(V, F, leaf_size)
-    return wrap(kernels.closest_on_mesh)(V, F, *tree, P, 0, len(P))
+    wrap = jit.compiled if compiled else (lambda f: f)
+    tree = wrap(closest_loops.bvh_nodes)(V, F, leaf_size)
+    return wrap(closest_loops.closest_on_mesh)(V, F, *tree, P, 0, len(P))
 
 
 def brute_force(V, F, P):
@@ -66,7 +67,7 @@ def test_tree_equals_brute_force_with_degenerate_triangles_as_plain_python():
 
 def test_chunked_compiled_queries_equal_one_call(monkeypatch):
     Vb, Fb, Wb, Vg, _ = body_and_garment()
-    monkeypatch.setattr(kernels.THRESHOLDS, "closest_queries", 0)
+    monkeypatch.setattr(jit.THRESHOLDS, "closest_queries", 0)
     body = BodySurface(Vb, Fb, Wb)
     whole = body.closest_points(Vg)
     monkeypatch.setattr(matching, "QUERY_CHUNK", 37)  # uneven chunks, each starting cold
@@ -78,7 +79,7 @@ def test_match_through_either_tree_gives_the_same_weights(monkeypatch):
     Vb, Fb, Wb, Vg, Fg = body_and_garment()
     normals = vertex_normals(Vg, Fg)
     aabb = match(BodySurface(Vb, Fb, Wb), Vg, normals, 0.05, 30.0, False)
-    monkeypatch.setattr(kernels.THRESHOLDS, "closest_queries", 0)
+    monkeypatch.setattr(jit.THRESHOLDS, "closest_queries", 0)
     tree = match(BodySurface(Vb, Fb, Wb), Vg, normals, 0.05, 30.0, False)
     assert abs(tree["weights"] - aabb["weights"]).max() < 1e-12
     assert np.array_equal(tree["matched"], aabb["matched"]) and np.allclose(tree["sq_dist"], aabb["sq_dist"], atol=1e-15)

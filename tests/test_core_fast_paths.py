@@ -6,8 +6,8 @@ import pytest
 import scipy.sparse as sp
 
 from meshes import body_and_garment, grid_tube
-from usd_skin_transfer import cholesky, influences, inpainting, laplacian, smoothing
-from usd_skin_transfer.matching import BodySurface, vertex_normals
+from usd_skin_transfer.core import cholesky, influences, inpainting, laplacian, neighbourhood, smoothing
+from usd_skin_transfer.core.matching import BodySurface, vertex_normals
 
 
 def brute_force_closest(P, V, F):
@@ -30,7 +30,7 @@ def test_closest_point_matches_brute_force():
 
 
 def test_threaded_closest_point_queries_equal_one_call(monkeypatch):
-    from usd_skin_transfer import matching
+    from usd_skin_transfer.core import matching
     Vb, Fb, Wb, Vg, _ = body_and_garment()
     body = BodySurface(Vb, Fb, Wb)
     whole = body.igl_tree().squared_distance(body.V, body.F, np.ascontiguousarray(Vg))
@@ -84,7 +84,7 @@ def test_compiled_smoothing_equals_python_gauss_seidel():
     rng = np.random.default_rng(1)
     W = sp.csr_matrix(rng.random((len(Vg), 4)) * (rng.random((len(Vg), 4)) > 0.5))
     seeds = Vg[:, 1] < 0.3
-    region = smoothing.smoothing_region(Vg, Fg, seeds, 0.05)
+    region = neighbourhood.smoothing_region(Vg, Fg, seeds, 0.05)
     fast = smoothing.smooth(W, Fg, region, 10, 0.2)
     slow = smoothing.smooth(W, Fg, region, 10, 0.2, kernel=smoothing.gauss_seidel_python)
     assert abs(fast - slow).max() < 1e-12
@@ -96,10 +96,10 @@ def test_smoothing_region_is_the_edge_path_ball_of_the_seeds():
     V, F = grid_tube(20, 20, 1.0, 2.0)
     seeds = np.zeros(len(V), bool)
     seeds[0] = True
-    region = smoothing.smoothing_region(V, F, seeds, 0.35)
+    region = neighbourhood.smoothing_region(V, F, seeds, 0.35)
     import scipy.sparse.csgraph as csgraph
 
-    A = smoothing.adjacency(F, len(V)).tocoo()
+    A = neighbourhood.adjacency(F, len(V)).tocoo()
     G = sp.csr_matrix((np.linalg.norm(V[A.row] - V[A.col], axis=1), (A.row, A.col)), shape=A.shape)
     dist = csgraph.dijkstra(G, indices=0)
     assert np.array_equal(region, dist <= 0.35)
@@ -144,7 +144,7 @@ def test_weld_map_matches_brute_force_with_clusters_of_copies():
     import scipy.sparse.csgraph as csgraph
     from scipy.spatial.distance import cdist
 
-    from usd_skin_transfer import cleanup
+    from usd_skin_transfer.core import cleanup
 
     rng = np.random.default_rng(0)
     P = rng.random((800, 3))
@@ -183,9 +183,9 @@ def test_region_solve_with_a_closest_point_pull_matches_dense_solve(solver):
 
 @pytest.mark.parametrize("fraction", [0.0, 1.0])  # always the dense solve / always the sparse one
 def test_sparse_and_dense_right_hand_sides_solve_alike(fraction, monkeypatch):
-    if not inpainting.cholmod_available():
+    if not cholesky.cholmod_available():
         pytest.skip("kvxopt not installed")
-    monkeypatch.setattr(cholesky.native_cholmod, "available", lambda: False)  # kvxopt's own API
+    monkeypatch.setattr(cholesky.cholmod, "available", lambda: False)  # kvxopt's own API
     monkeypatch.setattr(cholesky, "_SPARSE_RHS_FRACTION", fraction)
     V, F = grid_tube(16, 12, 1.0, 2.0)
     Q = inpainting.inpainting_operator(V, F, 300.0)

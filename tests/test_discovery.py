@@ -1,10 +1,10 @@
-"""Tests of usd_skin_transfer.discovery on tiny hand-built stages."""
+"""Tests of usd_skin_transfer.usd.discovery on tiny hand-built stages."""
 
 import pytest
 from pxr import Sdf, Usd, UsdGeom, UsdSkel
 
 import usdbuild as ub
-from usd_skin_transfer.discovery import CharacterPlan, GarmentDescriptor, discover
+from usd_skin_transfer.usd.discovery import CharacterPlan, GarmentDescriptor, discover
 from usd_skin_transfer.errors import DiscoveryError
 
 

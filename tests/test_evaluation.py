@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from usd_skin_transfer import baselines, evaluation as ev
-from usd_skin_transfer.poses import Pose, rotation_about
+from usd_skin_transfer.quality import baselines, evaluation as ev, metrics
+from usd_skin_transfer.quality.body_axes import rotation_about
+from usd_skin_transfer.quality.poses import Pose
 
 
 def tube(n_around=16, n_along=21, radius=0.1, length=2.0):
@@ -46,14 +47,14 @@ def test_lbs_matches_a_hand_computation():
     X[1, :3, :3] = [[0, 1, 0], [-1, 0, 0], [0, 0, 1]]       # row-vector: (x,y,z) -> (-y, x, z)
     w = np.array([[0.25, 0.75]])
     expected = 0.25 * np.array([11.0, 2.0, 3.0]) + 0.75 * np.array([-2.0, 1.0, 3.0])
-    assert np.allclose(ev.lbs(p, w, X), expected)
-    assert np.allclose(ev.lbs(p, sp.csr_matrix(w), X), expected)
+    assert np.allclose(metrics.lbs(p, w, X), expected)
+    assert np.allclose(metrics.lbs(p, sp.csr_matrix(w), X), expected)
 
 
 def test_lbs_dense_and_sparse_agree():
     P, F, W, poses = bent_limb()
     X = poses[0].skinning_transforms
-    assert np.allclose(ev.lbs(P, W, X), ev.lbs(P, sp.csr_matrix(W), X))
+    assert np.allclose(metrics.lbs(P, W, X), metrics.lbs(P, sp.csr_matrix(W), X))
 
 
 def test_rigid_garment_has_zero_stretch_and_bad_follow():
@@ -61,25 +62,25 @@ def test_rigid_garment_has_zero_stretch_and_bad_follow():
     G = P * np.array([1.02, 1.0, 1.02])                     # 2 mm outside the body
     rigid = np.zeros_like(W)
     rigid[:, 0] = 1.0
-    D = ev.matching_distance(G)
-    s = ev.stretch(G, F, rigid, poses)
+    D = metrics.matching_distance(G)
+    s = metrics.stretch(G, F, rigid, poses)
     assert s["p99"] == 0.0 and s["p999"] == 0.0
-    assert ev.follow(G, rigid, P, F, W, poses, D) > 0.05
+    assert metrics.follow(G, rigid, P, F, W, poses, D) > 0.05
 
 
 def test_offset_body_with_body_weights_scores_like_the_body():
     P, F, W, poses = bent_limb()
     G = P + 0.001 * vertex_normals(P, F)
-    body, garment = ev.stretch(P, F, W, poses), ev.stretch(G, F, W, poses)
+    body, garment = metrics.stretch(P, F, W, poses), metrics.stretch(G, F, W, poses)
     assert body["p99"] > 0.01                               # the bend does stretch the body
     assert garment["p99"] == pytest.approx(body["p99"], rel=0.05)
     assert garment["p999"] == pytest.approx(body["p999"], rel=0.05)
-    assert ev.follow(G, W, P, F, W, poses, ev.matching_distance(G)) < 1e-3
+    assert metrics.follow(G, W, P, F, W, poses, metrics.matching_distance(G)) < 1e-3
 
 
 def test_stretch_shapes_and_per_edge():
     P, F, W, poses = bent_limb()
-    s = ev.stretch(P, F, W, poses)
+    s = metrics.stretch(P, F, W, poses)
     E = len(s["edges"])
     assert s["per_pose"].shape == (1, E) and s["per_edge"].shape == (E,)
     assert s["face_edges"].shape == F.shape and s["face_edges"].max() == E - 1
@@ -87,13 +88,13 @@ def test_stretch_shapes_and_per_edge():
 
 def test_weight_error():
     W = np.array([[1.0, 0.0, 0.0], [0.5, 0.5, 0.0]])
-    assert ev.weight_error(W, W)["mean_l1_half"] == 0.0
+    assert metrics.weight_error(W, W)["mean_l1_half"] == 0.0
     T = np.array([[0.0, 1.0, 0.0], [0.5, 0.0, 0.5]])
     unused = np.array([False, False, True])
-    e = ev.weight_error(W, T, unused)
+    e = metrics.weight_error(W, T, unused)
     assert e["mean_l1_half"] == pytest.approx((1.0 + 0.5) / 2)
     assert e["mean_l1_half_reliable"] == pytest.approx(1.0)   # row 2 has 50 % on an unused joint
-    assert ev.unused_joints(sp.csr_matrix(W)).tolist() == [False, False, True]
+    assert metrics.unused_joints(sp.csr_matrix(W)).tolist() == [False, False, True]
 
 
 def test_closest_point_weights_copy_the_body():
@@ -140,12 +141,12 @@ def test_plain_method_reports_an_unmatched_island():
 def test_stretch_of_a_collapsing_edge_is_infinite():
     P, F, W, poses = bent_limb()
     zero = np.zeros_like(W)
-    assert ev.stretch(P, F, zero, poses)["p99"] == np.inf
+    assert metrics.stretch(P, F, zero, poses)["p99"] == np.inf
 
 
 def test_transfer_picture_is_written(tmp_path):
     pytest.importorskip("matplotlib")
-    from usd_skin_transfer.pictures import transfer_picture
+    from usd_skin_transfer.quality.pictures import transfer_picture
 
     P, F, W, poses = bent_limb()
     n = len(P)

@@ -242,7 +242,7 @@ def test_garment_inside_an_excluded_instance_is_left_alone(tmp_path):
 
 
 def test_singular_inpainting_system_is_a_clear_error_naming_the_prim(tmp_path, capsys, monkeypatch):
-    from usd_skin_transfer import cholesky
+    from usd_skin_transfer.core import cholesky
     from usd_skin_transfer.errors import MeshError
 
     def singular(A, solver="auto"):

@@ -1,11 +1,11 @@
-"""Tests of usd_skin_transfer.geometry (pure numpy)."""
+"""Tests of usd_skin_transfer.core.geometry (pure numpy)."""
 
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from usd_skin_transfer import geometry
-from usd_skin_transfer.matching import vertex_normals
+from usd_skin_transfer.core import geometry
+from usd_skin_transfer.core.matching import vertex_normals
 from usd_skin_transfer.errors import MeshError
 
 

@@ -9,8 +9,8 @@ import usdbuild
 
 from meshes import body_weights, grid_tube
 from usd_skin_transfer import TransferSettings, transfer_stage, transfer_weights
-from usd_skin_transfer import layers
-from usd_skin_transfer.matching import BodySurface
+from usd_skin_transfer.core import layers
+from usd_skin_transfer.core.matching import BodySurface
 
 
 def _strip(ring_a, ring_b):

@@ -1,4 +1,4 @@
-"""Tests of usd_skin_transfer.meshdata: skeleton, body and garment arrays."""
+"""Tests of usd_skin_transfer.usd.meshdata: skeleton, body and garment arrays."""
 
 import dataclasses
 import numpy as np
@@ -7,8 +7,8 @@ import scipy.sparse
 from pxr import Usd, UsdGeom, UsdSkel, Vt
 
 import usdbuild as ub
-from usd_skin_transfer import meshdata
-from usd_skin_transfer.discovery import discover
+from usd_skin_transfer.usd import meshdata
+from usd_skin_transfer.usd.discovery import discover
 from usd_skin_transfer.errors import BindingError, MeshError
 
 

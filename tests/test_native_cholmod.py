@@ -9,9 +9,10 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from meshes import grid_tube
-from usd_skin_transfer import cholesky, inpainting, native_cholmod
+from usd_skin_transfer.core import cholesky, inpainting
+from usd_skin_transfer.core.native import cholmod
 
-pytestmark = pytest.mark.skipif(not native_cholmod.available(), reason="CHOLMOD from kvxopt not loadable")
+pytestmark = pytest.mark.skipif(not cholmod.available(), reason="CHOLMOD from kvxopt not loadable")
 
 
 def region_system(dirichlet_weight=300.0):
@@ -26,10 +27,10 @@ def test_factor_solves_many_columns_like_scipy():
     u = np.flatnonzero(unknown)
     A = Q[u][:, u].tocsc()
     B = np.random.default_rng(1).standard_normal((u.size, 9))
-    X = native_cholmod.Factor(A).solve(B)
+    X = cholmod.Factor(A).solve(B)
     assert np.allclose(X, spla.spsolve(A, B), rtol=0, atol=1e-9 * abs(X).max())
-    assert np.allclose(native_cholmod.Factor(A).solve(sp.csc_matrix(B)), X, rtol=0, atol=1e-12)
-    assert native_cholmod.Factor(A).solve(np.zeros((u.size, 0))).shape == (u.size, 0)
+    assert np.allclose(cholmod.Factor(A).solve(sp.csc_matrix(B)), X, rtol=0, atol=1e-12)
+    assert cholmod.Factor(A).solve(np.zeros((u.size, 0))).shape == (u.size, 0)
 
 
 def test_only_one_triangle_is_read():
@@ -38,13 +39,13 @@ def test_only_one_triangle_is_read():
     A = Q[u][:, u].tocsr()
     garbage_below = sp.tril(A, -1) * 7.0 + sp.triu(A)  # csr arrays read as csc: its lower part
     B = np.random.default_rng(2).standard_normal((u.size, 3))
-    assert np.allclose(native_cholmod.Factor(garbage_below).solve(B), native_cholmod.Factor(A).solve(B), atol=1e-12)
+    assert np.allclose(cholmod.Factor(garbage_below).solve(B), cholmod.Factor(A).solve(B), atol=1e-12)
 
 
 def test_indefinite_matrix_raises_and_wrong_shapes_are_refused():
     with pytest.raises(ArithmeticError):
-        native_cholmod.Factor(sp.csr_matrix(np.array([[1.0, 2.0], [2.0, 1.0]])))
-    factor = native_cholmod.Factor(sp.identity(4, format="csr"))
+        cholmod.Factor(sp.csr_matrix(np.array([[1.0, 2.0], [2.0, 1.0]])))
+    factor = cholmod.Factor(sp.identity(4, format="csr"))
     with pytest.raises(ValueError):
         factor.solve(np.ones((3, 1)))
 
@@ -54,11 +55,11 @@ def test_factorisations_in_threads_agree_with_one_at_a_time():
     u = np.flatnonzero(unknown)
     A = Q[u][:, u]
     B = np.random.default_rng(3).standard_normal((u.size, 4))
-    expected = native_cholmod.Factor(A).solve(B)
+    expected = cholmod.Factor(A).solve(B)
     results = [None] * 6
 
     def work(i):
-        results[i] = native_cholmod.Factor(A * (i + 1)).solve(B) * (i + 1)
+        results[i] = cholmod.Factor(A * (i + 1)).solve(B) * (i + 1)
 
     threads = [threading.Thread(target=work, args=(i,)) for i in range(len(results))]
     for thread in threads:
@@ -81,7 +82,7 @@ def test_inpainting_direct_kvxopt_api_and_scipy_agree(with_prior, monkeypatch):
     assert isinstance(cholesky.factor_pool("cholmod", unknown.sum()), futures.ThreadPoolExecutor)
     direct = inpainting.inpaint(Q, W, unknown, "cholmod", prior=prior).toarray()
     splu = inpainting.inpaint(Q, W, unknown, "scipy", prior=prior).toarray()
-    monkeypatch.setattr(native_cholmod, "available", lambda: False)
+    monkeypatch.setattr(cholmod, "available", lambda: False)
     assert isinstance(cholesky.factor_pool("cholmod", 10**9), cholesky._Inline)
     api = inpainting.inpaint(Q, W, unknown, "cholmod", prior=prior).toarray()
     assert np.allclose(direct, api, rtol=0, atol=1e-10) and np.allclose(direct, splu, rtol=0, atol=1e-8)

@@ -9,7 +9,8 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
 from scipy.spatial import cKDTree
 
 import usdbuild
-from usd_skin_transfer import transfer_stage, verification
+from usd_skin_transfer import transfer_stage
+from usd_skin_transfer.usd import verification
 
 
 def snapshot(directory):

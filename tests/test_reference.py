@@ -4,7 +4,7 @@ import igl
 import numpy as np
 import pytest
 
-from usd_skin_transfer import reference as ref
+from usd_skin_transfer.quality import reference as ref, reference_matching
 
 
 def grid(n=9, size=1.0, z=0.0):
@@ -39,7 +39,7 @@ def test_identical_garment_matches_everywhere_and_copies_weights(body):
 
 def test_distance_is_five_percent_of_garment_diagonal():
     V, _ = grid(5, size=2.0)
-    assert ref.reference_distance(V) == pytest.approx(0.05 * np.sqrt(8.0))
+    assert reference_matching.reference_distance(V) == pytest.approx(0.05 * np.sqrt(8.0))
 
 
 def test_far_patch_is_unmatched_and_inpainted_smoothly():
@@ -49,9 +49,9 @@ def test_far_patch_is_unmatched_and_inpainted_smoothly():
     centre = V[F].mean(axis=1)
     F_body = F[~((np.abs(centre[:, 0] - 0.5) < 0.25) & (np.abs(centre[:, 1] - 0.5) < 0.25))]
     W = np.column_stack([V[:, 0], 1 - V[:, 0]])            # a linear ramp and its complement
-    D = ref.reference_distance(V)
+    D = reference_matching.reference_distance(V)
     far = (np.abs(V[:, 0] - 0.5) < 0.25 - D) & (np.abs(V[:, 1] - 0.5) < 0.25 - D)
-    matched, W_closest = ref.reference_match(V, F_body, W, V, F)
+    matched, W_closest = reference_matching.reference_match(V, F_body, W, V, F)
     np.testing.assert_array_equal(matched, ~far)
     W_in = ref.reference_inpaint(V, F, W_closest, matched)
     np.testing.assert_array_equal(W_in[matched], W_closest[matched])
@@ -69,10 +69,10 @@ def test_curved_identical_garment_loses_rows_whose_dot_rounds_above_one():
     # dot product rounds to 1 + eps give a NaN angle and the row is unmatched.
     V, F = grid(15)
     V[:, 2] = 0.1 * np.sin(3 * V[:, 0]) * np.cos(2 * V[:, 1])
-    matched, W_closest = ref.reference_match(V, F, smooth_weights(V), V, F)
-    sqrD, I, B = ref.reference_closest_point(V, F, V)
+    matched, W_closest = reference_matching.reference_match(V, F, smooth_weights(V), V, F)
+    sqrD, I, B = reference_matching.reference_closest_point(V, F, V)
     N = igl.per_vertex_normals(V, F)
-    n1 = ref.interpolate_barycentric(N, B, I, F)
+    n1 = reference_matching.interpolate_barycentric(N, B, I, F)
     n1 /= np.linalg.norm(n1, axis=1, keepdims=True)
     n2 = N / np.linalg.norm(N, axis=1, keepdims=True)
     dot = n1[:, 0] * n2[:, 0] + n1[:, 1] * n2[:, 1] + n1[:, 2] * n2[:, 2]
@@ -84,20 +84,20 @@ def test_match_test_rejects_nan_angle_without_clipping():
     sqrD = np.zeros(4)
     n_body = np.array([[0, 0, 1.0], [0, 0, 1.0], [0, 0, 0.0], [0, 0, 1.0]])
     n_garment = np.array([[0, 0, 2.0], [0, 0, 0.0], [0, 0, 1.0], [0, np.sin(0.7), np.cos(0.7)]])
-    ok = ref.reference_match_test(sqrD, n_body, n_garment, distance=1.0, max_angle=30.0)
+    ok = reference_matching.reference_match_test(sqrD, n_body, n_garment, distance=1.0, max_angle=30.0)
     # aligned: ok; zero normal on either side: NaN angle -> rejected; 40 degrees: rejected
     np.testing.assert_array_equal(ok, [True, False, False, False])
 
 
 def test_match_test_distance_is_inclusive():
     n = np.array([[0, 0, 1.0], [0, 0, 1.0]])
-    ok = ref.reference_match_test(np.array([0.25, 0.2500001]), n, n, distance=0.5)
+    ok = reference_matching.reference_match_test(np.array([0.25, 0.2500001]), n, n, distance=0.5)
     np.testing.assert_array_equal(ok, [True, False])
 
 
 def test_flipped_garment_is_unmatched(body):
     V, F, W = body
-    matched, _ = ref.reference_match(V, F, W, V, F[:, ::-1])
+    matched, _ = reference_matching.reference_match(V, F, W, V, F[:, ::-1])
     assert not matched.any()
 
 
@@ -157,12 +157,12 @@ def test_interpolation_reproduces_vertex_values_at_corners():
     A = np.arange(len(V) * 2, dtype=float).reshape(-1, 2)
     I = np.array([0, 0, 0])
     B = np.eye(3)
-    np.testing.assert_array_equal(ref.interpolate_barycentric(A, B, I, F), A[F[0]])
+    np.testing.assert_array_equal(reference_matching.interpolate_barycentric(A, B, I, F), A[F[0]])
 
 
 def test_closest_point_on_coplanar_body_is_exact(body):
     V, F, _ = body
     P = np.array([[0.33, 0.41, 0.02], [0.9, 0.1, -0.01]])
-    sqrD, I, B = ref.reference_closest_point(V, F, P)
+    sqrD, I, B = reference_matching.reference_closest_point(V, F, P)
     np.testing.assert_allclose(sqrD, [0.02 ** 2, 0.01 ** 2], rtol=1e-9)
     np.testing.assert_allclose(B.sum(axis=1), 1.0)

@@ -1,9 +1,10 @@
-"""Tests of the SkinTransferAPI schema files and ``usd_skin_transfer.schema``.
+"""Tests of the SkinTransferAPI schema files and ``usd_skin_transfer.usd.schema``.
 
 USD's schema registry is built once per process, so every case where the
 import order matters runs in a fresh Python subprocess.
 """
 
+import dataclasses
 import importlib.util
 import json
 import os
@@ -21,35 +22,14 @@ SCHEMAS = REPO / "schemas"
 if importlib.util.find_spec("usd_skin_transfer") is None:  # plain `pytest` from a checkout
     sys.path.insert(0, str(REPO))
 
-# Loads usd_skin_transfer.schema even while the package __init__ cannot import
-# modules that are still being written (it imports schema before them).
+from usd_skin_transfer.errors import InputError, SchemaError, SettingsError  # noqa: E402
+from usd_skin_transfer.settings import DEFAULT_SETTINGS  # noqa: E402
+from usd_skin_transfer.usd import schema, schema_authoring, schema_definition  # noqa: E402
+
 _IMPORT_SCHEMA = """
-import sys
-try:
-    import usd_skin_transfer.schema
-except ImportError:
-    if "usd_skin_transfer.schema" not in sys.modules:
-        raise
-schema = sys.modules["usd_skin_transfer.schema"]
+from usd_skin_transfer.settings import DEFAULT_SETTINGS
+from usd_skin_transfer.usd import schema, schema_authoring, schema_definition
 """
-
-
-def _load_schema():
-    """In-process equivalent of ``_IMPORT_SCHEMA``."""
-    try:
-        import usd_skin_transfer.schema  # noqa: F401
-    except ImportError:
-        if "usd_skin_transfer.schema" not in sys.modules:
-            raise
-    return sys.modules["usd_skin_transfer.schema"]
-
-
-schema = _load_schema()
-SchemaError = schema.SchemaError
-SettingsError = schema.SettingsError
-# apply_api_to_file lives in schema_authoring, which importing schema has loaded.
-schema_authoring = sys.modules["usd_skin_transfer.schema_authoring"]
-InputError = sys.modules["usd_skin_transfer.errors"].InputError
 
 GARMENTS, TOPS, SHIRT = "/Char/Garments", "/Char/Garments/Tops", "/Char/Garments/Tops/Shirt"
 PANTS, BODY = "/Char/Garments/Pants", "/Char/Body"
@@ -98,7 +78,7 @@ def _stage():
 def _set(stage, path, name, value, type_name=None):
     """Author ``name = value`` on ``path`` as a raw attribute (no API applied)."""
     if type_name is None:
-        type_name = schema.PROPERTIES[name].type_name
+        type_name = schema_definition.PROPERTIES[name].type_name
     stage.GetPrimAtPath(path).CreateAttribute(name, type_name).Set(value)
 
 
@@ -125,14 +105,14 @@ def test_schema_source_and_generated_schema_agree():
 
 def test_schema_files_match_python_side_defaults():
     props = _class_properties(SCHEMAS / "generatedSchema.usda")
-    expected = {name: ("attribute", p.kind, p.fallback) for name, p in schema.PROPERTIES.items()}
-    expected[schema.SOURCE_REL] = ("relationship", None, None)
+    expected = {name: ("attribute", p.kind, p.fallback) for name, p in schema_definition.PROPERTIES.items()}
+    expected[schema_definition.SOURCE_REL] = ("relationship", None, None)
     assert props.keys() == expected.keys()
     for name, (kind, type_name, default) in props.items():
         assert (kind, type_name) == expected[name][:2], name
         assert default == pytest.approx(expected[name][2]), name
-    for field, prop in schema.PROPERTY_BY_FIELD.items():
-        assert prop.fallback == getattr(schema.DEFAULT_SETTINGS, field)
+    for field, prop in schema_definition.PROPERTY_BY_FIELD.items():
+        assert prop.fallback == getattr(DEFAULT_SETTINGS, field)
 
 
 def test_schema_usda_is_codeless_single_apply_without_type_restriction():
@@ -188,7 +168,7 @@ ok_group, ok_mesh = bool(group.CanApplyAPI("SkinTransferAPI")), bool(mesh.CanApp
 mesh.ApplyAPI("SkinTransferAPI")
 attr = mesh.GetAttribute("skinTransfer:maxAngle")
 print(json.dumps({
-    "registered": schema.SCHEMA_REGISTERED,
+    "registered": schema_definition.SCHEMA_REGISTERED,
     "type": str(Usd.SchemaRegistry.GetTypeFromSchemaTypeName("SkinTransferAPI").typeName),
     "kind": str(reg.GetSchemaKind("SkinTransferAPI")),
     "props": props, "can_apply": [ok_group, ok_mesh], "has_api": mesh.HasAPI("SkinTransferAPI"),
@@ -211,11 +191,11 @@ def test_registered_when_imported_first(tmp_path):
 
 def test_registry_shows_every_property_with_its_fallback(tmp_path):
     props = _last_json(_run(_REGISTERED_PROBE, tmp_path))["props"]
-    assert props.pop(schema.SOURCE_REL) == ["", None]
-    assert props.keys() == schema.FALLBACKS.keys()
+    assert props.pop(schema_definition.SOURCE_REL) == ["", None]
+    assert props.keys() == schema_definition.FALLBACKS.keys()
     for name, (type_name, fallback) in props.items():
-        assert type_name == schema.PROPERTIES[name].kind
-        assert fallback == pytest.approx(schema.FALLBACKS[name]), name
+        assert type_name == schema_definition.PROPERTIES[name].kind
+        assert fallback == pytest.approx(schema_definition.FALLBACKS[name]), name
 
 
 _UNREGISTERED_PROBE = """
@@ -229,10 +209,10 @@ mesh = UsdGeom.Mesh.Define(stage, "/Char/Garments/Shirt").GetPrim()
 UsdGeom.Mesh.Define(stage, "/Char/Body")
 stage.GetPrimAtPath("/Char/Garments").CreateAttribute(
     "skinTransfer:maxAngle", Sdf.ValueTypeNames.Float).Set(45.0)
-schema.apply_api(stage, ["/Char/Garments/Shirt"], {"smoothSteps": "3", "source": "/Char/Body"})
-settings, sources = schema.resolve_settings(mesh, schema.DEFAULT_SETTINGS, {"max_influences": 2})
+schema_authoring.apply_api(stage, ["/Char/Garments/Shirt"], {"smoothSteps": "3", "source": "/Char/Body"})
+settings, sources = schema.resolve_settings(mesh, DEFAULT_SETTINGS, {"max_influences": 2})
 print(json.dumps({
-    "registered": schema.SCHEMA_REGISTERED,
+    "registered": schema_definition.SCHEMA_REGISTERED,
     "settings": [settings.max_angle, settings.smooth_steps, settings.max_influences,
                  settings.max_distance_ratio],
     "sources": [sources["max_angle"], sources["smooth_steps"], sources["max_influences"],
@@ -250,7 +230,7 @@ def test_unregistered_fallback_reads_values_and_warns_once(tmp_path):
     assert out["registered"] is False
     assert proc.stderr.count("not registered") == 1
     assert "PXR_PLUGINPATH_NAME" in proc.stderr
-    assert out["settings"] == [45.0, 3, 2, schema.DEFAULT_SETTINGS.max_distance_ratio]
+    assert out["settings"] == [45.0, 3, 2, DEFAULT_SETTINGS.max_distance_ratio]
     assert out["sources"] == ["inherited:/Char/Garments", "prim", "cli", "default"]
     assert out["excluded"] == [False, "default"]
     assert out["bodies"] == ["/Char/Body"]
@@ -259,7 +239,7 @@ def test_unregistered_fallback_reads_values_and_warns_once(tmp_path):
 
 def test_plugin_path_env_registers_when_registry_built_first(tmp_path):
     code = "from pxr import Usd\nUsd.SchemaRegistry()\n" + _IMPORT_SCHEMA + \
-        "print(schema.SCHEMA_REGISTERED)"
+        "print(schema_definition.SCHEMA_REGISTERED)"
     proc = _run(code, tmp_path, {"PXR_PLUGINPATH_NAME": str(SCHEMAS)})
     assert proc.stdout.split()[-1] == "True"
     assert "not registered" not in proc.stderr
@@ -272,7 +252,7 @@ def test_precedence_over_three_levels(field):
     name, on_group, on_sub, on_prim, cli_value = FIELD_VALUES[field]
     stage = _stage()
     shirt = stage.GetPrimAtPath(SHIRT)
-    base = schema.DEFAULT_SETTINGS
+    base = DEFAULT_SETTINGS
 
     def resolved(cli):
         settings, sources = schema.resolve_settings(shirt, base, cli)
@@ -292,18 +272,18 @@ def test_precedence_over_three_levels(field):
 
 
 def test_sources_cover_every_field_and_base_counts_as_default():
-    base = schema.DEFAULT_SETTINGS.replace(smooth_steps=3, prune="hard")
+    base = DEFAULT_SETTINGS.replace(smooth_steps=3, prune="hard")
     settings, sources = schema.resolve_settings(_stage().GetPrimAtPath(SHIRT), base,
                                                 {"solver": "scipy", "max_angle": None})
     assert (settings.smooth_steps, settings.prune, settings.solver) == (3, "hard", "scipy")
     assert sources["smooth_steps"] == sources["prune"] == sources["max_angle"] == "default"
     assert sources["solver"] == "cli"
-    assert set(sources) == set(schema.dataclasses.asdict(settings))
+    assert set(sources) == set(dataclasses.asdict(settings))
 
 
 def test_values_applied_with_the_api_resolve_like_raw_attributes():
     stage = _stage()
-    schema.apply_api(stage, [GARMENTS], {"maxDistanceRatio": "0.25"})
+    schema_authoring.apply_api(stage, [GARMENTS], {"maxDistanceRatio": "0.25"})
     settings, sources = schema.resolve_settings(stage.GetPrimAtPath(SHIRT))
     assert settings.max_distance_ratio == 0.25
     assert sources["max_distance_ratio"] == f"inherited:{GARMENTS}"
@@ -372,7 +352,7 @@ def test_bad_cli_overrides_raise_settings_error():
 
 def _mask_primvar(stage, path, values, interpolation, type_name=Sdf.ValueTypeNames.FloatArray):
     primvar = UsdGeom.PrimvarsAPI(stage.GetPrimAtPath(path)).CreatePrimvar(
-        schema.INPAINT_MASK_PRIMVAR, type_name, interpolation)
+        schema_definition.INPAINT_MASK_PRIMVAR, type_name, interpolation)
     primvar.Set(values)
     return primvar
 
@@ -421,12 +401,12 @@ def test_source_bodies_inherit_and_override():
     stage = _stage()
     shirt = stage.GetPrimAtPath(SHIRT)
     assert schema.source_bodies(shirt) is None
-    stage.GetPrimAtPath(GARMENTS).CreateRelationship(schema.SOURCE_REL).SetTargets(
+    stage.GetPrimAtPath(GARMENTS).CreateRelationship(schema_definition.SOURCE_REL).SetTargets(
         [Sdf.Path(BODY), Sdf.Path("/Char/Other")])
     assert schema.source_bodies(shirt) == [BODY, "/Char/Other"]
-    stage.GetPrimAtPath(TOPS).CreateRelationship(schema.SOURCE_REL).SetTargets([Sdf.Path(BODY)])
+    stage.GetPrimAtPath(TOPS).CreateRelationship(schema_definition.SOURCE_REL).SetTargets([Sdf.Path(BODY)])
     assert schema.source_bodies(shirt) == [BODY]
-    stage.GetPrimAtPath(TOPS).GetRelationship(schema.SOURCE_REL).SetTargets([])
+    stage.GetPrimAtPath(TOPS).GetRelationship(schema_definition.SOURCE_REL).SetTargets([])
     assert schema.source_bodies(shirt) is None
     assert schema.source_bodies(stage.GetPrimAtPath(PANTS)) == [BODY, "/Char/Other"]
 
@@ -435,7 +415,7 @@ def test_source_bodies_inherit_and_override():
 
 def test_apply_api_converts_strings_to_property_types():
     stage = _stage()
-    schema.apply_api(stage, [SHIRT, PANTS], {
+    schema_authoring.apply_api(stage, [SHIRT, PANTS], {
         "maxAngle": "45", "skinTransfer:exclude": "TRUE", "smoothSteps": "3",
         "allowFlippedNormals": "off", "maxInfluences": "4", "maxDistanceRatio": "0.1",
         "source": f"{BODY}, ",
@@ -443,9 +423,9 @@ def test_apply_api_converts_strings_to_property_types():
     for path in (SHIRT, PANTS):
         prim = stage.GetPrimAtPath(path)
         assert "SkinTransferAPI" in prim.GetPrimTypeInfo().GetAppliedAPISchemas()
-        assert prim.HasAPI("SkinTransferAPI") == schema.SCHEMA_REGISTERED
+        assert prim.HasAPI("SkinTransferAPI") == schema_definition.SCHEMA_REGISTERED
         typed = {name: (str(prim.GetAttribute(name).GetTypeName()), prim.GetAttribute(name).Get())
-                 for name in schema.PROPERTIES}
+                 for name in schema_definition.PROPERTIES}
         assert typed["skinTransfer:maxAngle"] == ("float", 45.0)
         assert typed["skinTransfer:exclude"] == ("bool", True)
         assert typed["skinTransfer:smoothSteps"] == ("int", 3)
@@ -462,21 +442,21 @@ def test_apply_api_refuses_instance_proxies():
     instance.GetReferences().AddInternalReference(TOPS)
     instance.SetInstanceable(True)
     with pytest.raises(SchemaError, match="^</Char/Instance/Shirt>: is inside an instance"):
-        schema.apply_api(stage, ["/Char/Instance/Shirt"], {"maxAngle": "10"})
+        schema_authoring.apply_api(stage, ["/Char/Instance/Shirt"], {"maxAngle": "10"})
 
 
 def test_apply_api_twice_lists_the_schema_once():
     stage = _stage()
-    schema.apply_api(stage, [GARMENTS], {})
-    schema.apply_api(stage, [GARMENTS], {"maxAngle": "12"})
+    schema_authoring.apply_api(stage, [GARMENTS], {})
+    schema_authoring.apply_api(stage, [GARMENTS], {"maxAngle": "12"})
     items = stage.GetPrimAtPath(GARMENTS).GetMetadata("apiSchemas").GetAddedOrExplicitItems()
     assert list(items) == ["SkinTransferAPI"]
 
 
 def test_apply_api_empty_source_restores_discovery():
     stage = _stage()
-    schema.apply_api(stage, [GARMENTS], {"source": BODY})
-    schema.apply_api(stage, [TOPS], {"source": ""})
+    schema_authoring.apply_api(stage, [GARMENTS], {"source": BODY})
+    schema_authoring.apply_api(stage, [TOPS], {"source": ""})
     assert schema.source_bodies(stage.GetPrimAtPath(SHIRT)) is None
     assert schema.source_bodies(stage.GetPrimAtPath(PANTS)) == [BODY]
 
@@ -499,7 +479,7 @@ def test_apply_api_rejects_bad_input_and_authors_nothing(paths, values, match):
     stage = _stage()
     before = stage.GetRootLayer().ExportToString()
     with pytest.raises(SchemaError, match=match):
-        schema.apply_api(stage, paths, values)
+        schema_authoring.apply_api(stage, paths, values)
     assert stage.GetRootLayer().ExportToString() == before
 
 

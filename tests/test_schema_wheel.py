@@ -17,15 +17,10 @@ SCHEMA_FILES = ("plugInfo.json", "generatedSchema.usda", "schema.usda")
 SOURCES = ("pyproject.toml", "README.md", "LICENSE", "usd_skin_transfer", "schemas")
 
 _PROBE = """
-import json, sys
-try:
-    import usd_skin_transfer.schema
-except ImportError:  # the package __init__ may import modules still being written
-    if "usd_skin_transfer.schema" not in sys.modules:
-        raise
-schema = sys.modules["usd_skin_transfer.schema"]
-print(json.dumps({"registered": schema.SCHEMA_REGISTERED, "plugin_dir": str(schema.PLUGIN_DIR),
-                  "module": schema.__file__}))
+import json
+from usd_skin_transfer.usd import schema_definition
+print(json.dumps({"registered": schema_definition.SCHEMA_REGISTERED,
+                  "plugin_dir": str(schema_definition.PLUGIN_DIR), "module": schema_definition.__file__}))
 """
 
 

@@ -8,8 +8,10 @@ import pytest
 import scipy.sparse as sp
 
 from meshes import body_and_garment, grid_tube
-from usd_skin_transfer import cleanup, influences, inpainting, kernels, laplacian, neighbourhood, smoothing, transfer_weights
-from usd_skin_transfer.matching import vertex_normals
+from usd_skin_transfer.core import cholesky, cleanup, influences, inpainting, laplacian, neighbourhood, smoothing
+from usd_skin_transfer.core.native import geometry_loops, influence_loops, jit, topology_loops, weight_loops
+from usd_skin_transfer import transfer_weights
+from usd_skin_transfer.core.matching import vertex_normals
 
 
 def scrambled_faces(seed):
@@ -55,10 +57,10 @@ def test_consistent_winding_skips_the_patch_search(monkeypatch):
 
 @pytest.mark.parametrize("seed", range(8))
 def test_compiled_orientation_equals_bfs_orient(seed, monkeypatch):
-    monkeypatch.setattr(kernels.THRESHOLDS, "orientation_faces", 0)
+    monkeypatch.setattr(jit.THRESHOLDS, "orientation_faces", 0)
     F = scrambled_faces(seed)
     assert np.array_equal(cleanup.oriented_faces(F), igl.bfs_orient(F)[0])
-    python = kernels.winding_flips(F, int(F.max()) + 1)  # the uncompiled twin
+    python = topology_loops.winding_flips(F, int(F.max()) + 1)  # the uncompiled twin
     numpy_flips = cleanup._winding_flips(F)
     if python[0] < 0:
         assert numpy_flips is None
@@ -67,7 +69,7 @@ def test_compiled_orientation_equals_bfs_orient(seed, monkeypatch):
 
 
 def test_compiled_orientation_declines_where_parity_is_undefined(monkeypatch):
-    monkeypatch.setattr(kernels.THRESHOLDS, "orientation_faces", 0)
+    monkeypatch.setattr(jit.THRESHOLDS, "orientation_faces", 0)
     F = moebius()
     assert cleanup._compiled_flips(F) is None
     assert np.array_equal(cleanup.oriented_faces(F), igl.bfs_orient(F)[0])
@@ -90,7 +92,7 @@ def test_adjacency_equals_symmetrised_coo():
     A = A + A.T
     A.setdiag(0)
     A.eliminate_zeros()
-    fast = smoothing.adjacency(F, n)
+    fast = neighbourhood.adjacency(F, n)
     assert np.array_equal(fast.indptr, A.indptr) and np.array_equal(fast.indices, A.indices)
     assert np.all(fast.data == 1)
 
@@ -132,7 +134,7 @@ def test_sparse_and_dense_right_hand_sides_agree():
     Q = inpainting.inpainting_operator(V, F, 1e-3)
     u = np.flatnonzero((V[:, 1] > 0.5) & (V[:, 1] < 1.5))
     B = sp.random(u.size, 7, density=0.1, format="csc", random_state=4)
-    solve = inpainting.factorize(Q[u][:, u], "auto")
+    solve = cholesky.factorize(Q[u][:, u], "auto")
     assert np.allclose(solve(B), solve(B.toarray()), atol=1e-12)
     assert np.allclose(solve(B), np.linalg.solve(Q[u][:, u].toarray(), B.toarray()), atol=1e-8)
 
@@ -173,7 +175,7 @@ def test_replace_rows_kernel_equals_numpy(compiled):
     columns = np.array([0, 2, 3, 7, 11], dtype=W.indices.dtype)
     values = rng.random((region.sum(), columns.size)) * (rng.random((region.sum(), columns.size)) > 0.4)
     expected = smoothing._replace_rows(W, region, values, columns)
-    replace = kernels.compiled(kernels.replace_rows) if compiled else kernels.replace_rows
+    replace = jit.compiled(weight_loops.replace_rows) if compiled else weight_loops.replace_rows
     shuffled = np.random.default_rng(1).permutation(len(values))
     stored = np.empty_like(values)
     stored[shuffled] = values  # the kernel reads region row k from stored[shuffled[k]]
@@ -184,7 +186,7 @@ def test_replace_rows_kernel_equals_numpy(compiled):
 
 @pytest.mark.parametrize("compiled", [True, False])
 def test_dense_block_equals_sliced_toarray(compiled, monkeypatch):
-    monkeypatch.setattr(kernels, "numba_loaded", lambda: compiled)
+    monkeypatch.setattr(jit, "numba_loaded", lambda: compiled)
     W = sp.random(400, 30, density=0.1, format="csr", random_state=4)
     rows = np.flatnonzero(np.random.default_rng(2).random(400) < 0.3)
     dense, active = smoothing._dense_block(W, rows)
@@ -197,7 +199,7 @@ def test_both_sweep_kernels_equal_python_gauss_seidel(kernel):
     _, _, _, Vg, Fg = body_and_garment()
     rng = np.random.default_rng(8)
     W = sp.csr_matrix(rng.random((len(Vg), 4)) * (rng.random((len(Vg), 4)) > 0.5))
-    region = smoothing.smoothing_region(Vg, Fg, Vg[:, 1] < 0.3, 0.05)
+    region = neighbourhood.smoothing_region(Vg, Fg, Vg[:, 1] < 0.3, 0.05)
     chosen = smoothing.compiled_kernel() if kernel == "compiled" else smoothing.gauss_seidel_triangular
     fast = smoothing.smooth(W, Fg, region, 10, 0.2, kernel=chosen)
     slow = smoothing.smooth(W, Fg, region, 10, 0.2, kernel=smoothing.gauss_seidel_python)
@@ -214,21 +216,21 @@ def test_replace_rows_drops_explicit_zeros_outside_the_region():
 
 def test_edge_lengths_equal_gathered_norms():
     _, _, _, V, F = body_and_garment()
-    A = smoothing.adjacency(F, len(V))
+    A = neighbourhood.adjacency(F, len(V))
     rows = np.repeat(np.arange(len(V)), np.diff(A.indptr))
-    assert np.array_equal(smoothing.edge_lengths(V, A), np.linalg.norm(V[rows] - V[A.indices], axis=1))
+    assert np.array_equal(neighbourhood.edge_lengths(V, A), np.linalg.norm(V[rows] - V[A.indices], axis=1))
 
 
 def test_smoothing_region_equals_full_dijkstra():
     _, _, _, V, F = body_and_garment()
-    A = smoothing.adjacency(F, len(V))
+    A = neighbourhood.adjacency(F, len(V))
     rows = np.repeat(np.arange(len(V)), np.diff(A.indptr))
     lengths = np.maximum(np.linalg.norm(V[rows] - V[A.indices], axis=1), 1e-300)
     seeds = V[:, 1] < 0.3
     graph = sp.csr_matrix((lengths, A.indices, A.indptr), shape=A.shape)
     dist = sp.csgraph.dijkstra(graph, indices=np.flatnonzero(seeds), min_only=True)
     for D in (0.02, 0.05, 0.2):
-        assert np.array_equal(smoothing.smoothing_region(V, F, seeds, D), seeds | (dist <= D))
+        assert np.array_equal(neighbourhood.smoothing_region(V, F, seeds, D), seeds | (dist <= D))
 
 
 @pytest.mark.parametrize("background", [True, False])
@@ -239,8 +241,8 @@ def test_smoothing_regions_solve_by_solve_equal_one_region_of_all_seeds(backgrou
     regions.add(first)
     regions.add(second)
     A, region = regions.result()
-    assert (A != smoothing.adjacency(F, len(V))).nnz == 0
-    assert np.array_equal(region, smoothing.smoothing_region(V, F, first | second, 0.05))
+    assert (A != neighbourhood.adjacency(F, len(V))).nnz == 0
+    assert np.array_equal(region, neighbourhood.smoothing_region(V, F, first | second, 0.05))
     assert region[second].all() and region.sum() > (first | second).sum()
 
 
@@ -263,8 +265,8 @@ def _background_regions(self, V, F, max_distance, background):
 @pytest.mark.parametrize("seed", range(4))
 @pytest.mark.parametrize("compiled", [True, False])
 def test_vertex_components_equal_unique_relabel(seed, compiled, monkeypatch):
-    monkeypatch.setattr(kernels, "numba_loaded", lambda: compiled)
-    monkeypatch.setattr(kernels.THRESHOLDS, "orientation_faces", 0 if compiled else 10**9)
+    monkeypatch.setattr(jit, "numba_loaded", lambda: compiled)
+    monkeypatch.setattr(jit.THRESHOLDS, "orientation_faces", 0 if compiled else 10**9)
     F = scrambled_faces(seed)
     n = int(F.max()) + 3  # trailing points in no face
     _, labels = sp.csgraph.connected_components(
@@ -304,15 +306,16 @@ def test_weld_map_equals_full_tree_pairs(seed):
 
 @pytest.mark.parametrize("compiled", [True, False])
 def test_normal_and_triangle_kernels_equal_numpy(compiled):
-    from usd_skin_transfer import matching, settings
+    from usd_skin_transfer.core import matching
+    from usd_skin_transfer import settings
     V, F = grid_tube(40, 30, 1.0, 2.0, flare=0.6)
     F = np.vstack([F, [[0, 0, 1]], [[2, 3, 2]]]).astype(np.int64)  # collapsed faces: the clamped branches
     V = V + np.random.default_rng(5).normal(scale=1e-3, size=V.shape)
-    run = kernels.compiled if compiled else (lambda kernel: kernel)
-    N, magnitude = run(kernels.face_normal_sums)(V, F)
+    run = jit.compiled if compiled else (lambda kernel: kernel)
+    N, magnitude = run(geometry_loops.face_normal_sums)(V, F)
     N_np, magnitude_np = matching._face_normal_sums(V, F)
     assert np.array_equal(N, N_np) and np.array_equal(magnitude, magnitude_np)
-    terms = run(kernels.triangle_terms)(V, F, float(settings.TOLERANCES.max_cotangent))
+    terms = run(geometry_loops.triangle_terms)(V, F, float(settings.TOLERANCES.max_cotangent))
     numpy_terms = laplacian._triangle_terms(V, F)  # numba is loaded, but this mesh is below the threshold
     assert all(np.array_equal(a, b) for a, b in zip(terms, numpy_terms))
 
@@ -328,14 +331,14 @@ def test_compiled_influence_limit_equals_numpy(compiled, mode):
     dense[7, :2] = 1e-9  # below the weight floor
     W = sp.csr_matrix(dense)
     ring = sp.csr_matrix(sp.diags([1.0, 1.0], [-1, 1], shape=(400, 400)))  # neighbours along a strip
-    wrap = kernels.compiled if compiled else (lambda f: f)
+    wrap = jit.compiled if compiled else (lambda f: f)
     for K in (1, 4, 8):
         for adjacency in (None, ring):
             expected = influences._limit(W, K, mode, adjacency)  # the cut itself, before refilling tied rows
             cuts = np.zeros(0)
             if adjacency is not None and mode == "smooth":
-                cuts = influences.spread_cuts(wrap(kernels.row_cuts)(W.indptr, W.indices, W.data, K), adjacency)
-            indptr, indices, data = wrap(kernels.limit_rows)(W.indptr, W.indices, W.data, K, mode == "smooth",
+                cuts = influences.spread_cuts(wrap(influence_loops.row_cuts)(W.indptr, W.indices, W.data, K), adjacency)
+            indptr, indices, data = wrap(influence_loops.limit_rows)(W.indptr, W.indices, W.data, K, mode == "smooth",
                                                              float(TOLERANCES.weight_floor), cuts)
             assert np.array_equal(indptr, expected.indptr) and np.array_equal(indices, expected.indices)
             assert np.allclose(data, expected.data, rtol=0, atol=1e-14)
@@ -349,7 +352,7 @@ def test_row_cuts_are_the_next_largest_normalised_weight(compiled):
     clamped = np.clip(dense, 0, None)
     sums = clamped.sum(axis=1, keepdims=True)
     normalised = np.divide(clamped, sums, out=np.zeros_like(clamped), where=sums > 0)
-    run = kernels.compiled(kernels.row_cuts) if compiled else kernels.row_cuts
+    run = jit.compiled(influence_loops.row_cuts) if compiled else influence_loops.row_cuts
     for K in (1, 3, 6):
         expected = -np.sort(-normalised, axis=1)[:, K]
         assert np.allclose(run(W.indptr, W.indices, W.data, K), expected, rtol=0, atol=1e-15)
@@ -357,7 +360,7 @@ def test_row_cuts_are_the_next_largest_normalised_weight(compiled):
 
 def test_spread_cuts_equal_a_loop_over_neighbours():
     _, _, _, V, F = body_and_garment()
-    A = smoothing.adjacency(F, len(V))
+    A = neighbourhood.adjacency(F, len(V))
     cut = np.random.default_rng(14).random(len(V)) * (np.random.default_rng(15).random(len(V)) > 0.7)
     lonely = sp.csr_matrix(A.shape)  # no neighbours at all: unchanged
     expected = np.array([max([cut[i]] + [influences.CUT_SPREAD * cut[j] for j in A.indices[A.indptr[i]:A.indptr[i + 1]]])
@@ -370,14 +373,14 @@ def test_limit_influences_dispatches_to_the_compiled_rows(monkeypatch):
     rng = np.random.default_rng(12)
     W = sp.csr_matrix(rng.random((300, 20)) * (rng.random((300, 20)) > 0.5))
     expected = influences.limit_influences(W, 4)
-    kernels.compiled(kernels.limit_rows)  # numba loaded
-    monkeypatch.setattr(kernels.THRESHOLDS, "entries", 0)
+    jit.compiled(influence_loops.limit_rows)  # numba loaded
+    monkeypatch.setattr(jit.THRESHOLDS, "entries", 0)
     got = influences.limit_influences(W, 4)
     assert np.array_equal(got.indices, expected.indices) and abs(got - expected).max() < 1e-14
 
 
 def test_compiled_weight_blend_equals_the_sparse_product(monkeypatch):
-    from usd_skin_transfer import matching
+    from usd_skin_transfer.core import matching
     Vb, Fb, Wb, Vg, _ = body_and_garment()
     Fb = np.vstack([Fb, [[0, 0, 1]]])  # a repeated corner: its coordinates are merged
     body = matching.BodySurface(Vb, Fb, Wb)
@@ -385,13 +388,13 @@ def test_compiled_weight_blend_equals_the_sparse_product(monkeypatch):
     face[:3] = len(Fb) - 1
     bary = body.barycentric(face, point)
     expected, normals = body.interpolate(face, bary)
-    monkeypatch.setattr(kernels, "numba_loaded", lambda: True)
-    monkeypatch.setattr(kernels.THRESHOLDS, "faces", 0)
+    monkeypatch.setattr(jit, "numba_loaded", lambda: True)
+    monkeypatch.setattr(jit.THRESHOLDS, "faces", 0)
     got, got_normals = body.interpolate(face, bary)
     expected.sort_indices()
     assert np.array_equal(got.indptr, expected.indptr) and np.array_equal(got.indices, expected.indices)
     assert np.array_equal(got.data, expected.data) and np.allclose(got_normals, normals, rtol=0, atol=1e-15)
-    python = kernels.blend_rows(body.F[face], bary, body.W.indptr, body.W.indices, body.W.data, body.W.shape[1])
+    python = weight_loops.blend_rows(body.F[face], bary, body.W.indptr, body.W.indices, body.W.data, body.W.shape[1])
     assert all(np.array_equal(a, b) for a, b in zip(python, (got.indptr, got.indices, got.data)))
 
 
@@ -402,8 +405,8 @@ def test_compiled_laplacian_equals_the_sparse_sums(compiled, monkeypatch):
     V = np.vstack([V, [[9.0, 9.0, 9.0]]])  # a point in no face
     cot = laplacian._triangle_terms(V, F)[0]
     expected = laplacian._laplacian(F, cot, len(V))
-    run = kernels.compiled if compiled else (lambda kernel: kernel)
-    indptr, indices, data = run(kernels.cotangent_laplacian)(F, cot, len(V))
+    run = jit.compiled if compiled else (lambda kernel: kernel)
+    indptr, indices, data = run(geometry_loops.cotangent_laplacian)(F, cot, len(V))
     got = sp.csr_matrix((data, indices, indptr), shape=expected.shape)
     assert np.array_equal(got.indptr, expected.indptr) and np.array_equal(got.indices, expected.indices)
     assert np.allclose(got.data, expected.data, rtol=1e-14, atol=1e-14)
@@ -416,32 +419,32 @@ def test_compiled_voronoi_mass_equals_numpy(compiled, monkeypatch):
     F = np.vstack([F, [[0, 1, 0]]]).astype(np.int64)
     terms = laplacian._triangle_terms(V, F)
     expected = laplacian._voronoi(F, *terms, len(V) + 1)
-    monkeypatch.setattr(kernels, "numba_loaded", lambda: True)
-    monkeypatch.setattr(kernels.THRESHOLDS, "faces", 0)
+    monkeypatch.setattr(jit, "numba_loaded", lambda: True)
+    monkeypatch.setattr(jit.THRESHOLDS, "faces", 0)
     if not compiled:
-        monkeypatch.setattr(kernels, "compiled", lambda kernel: kernel)
+        monkeypatch.setattr(jit, "compiled", lambda kernel: kernel)
     assert np.array_equal(laplacian._voronoi(F, *terms, len(V) + 1), expected)
 
 
 def test_compiled_barycentric_equals_igl(monkeypatch):
-    from usd_skin_transfer import matching
+    from usd_skin_transfer.core import matching
     Vb, Fb, Wb, Vg, _ = body_and_garment()
     Fb = np.vstack([Fb, [[0, 0, 1]]])  # a degenerate triangle: its first corner
     body = matching.BodySurface(Vb, Fb, Wb)
     _, face, point = body.closest_points(Vg)
     face[:4] = len(Fb) - 1
     expected = body.barycentric(face, point)
-    monkeypatch.setattr(kernels, "numba_loaded", lambda: True)
-    monkeypatch.setattr(kernels.THRESHOLDS, "faces", 0)
+    monkeypatch.setattr(jit, "numba_loaded", lambda: True)
+    monkeypatch.setattr(jit.THRESHOLDS, "faces", 0)
     got = body.barycentric(face, point)
     assert np.allclose(got, expected, rtol=0, atol=1e-12)
-    python = kernels.clipped_barycentric(np.ascontiguousarray(point), body.V, body.F[face])
+    python = geometry_loops.clipped_barycentric(np.ascontiguousarray(point), body.V, body.F[face])
     assert np.allclose(python, got, rtol=0, atol=1e-15)
 
 
 def test_compiled_lower_triangle_equals_the_mask():
     A = sp.random(300, 300, density=0.05, format="csr", random_state=8)
-    rows, cols, vals = kernels.compiled(kernels.lower_triangle)(A.indptr, A.indices, A.data)
+    rows, cols, vals = jit.compiled(weight_loops.lower_triangle)(A.indptr, A.indices, A.data)
     lower = sp.tril(A).tocsr()
     got = sp.csr_matrix((vals, (rows, cols)), shape=A.shape)
     assert abs(got - lower).max() == 0 and got.nnz == lower.nnz
@@ -453,25 +456,25 @@ def test_compiled_adjacency_and_edge_lengths_equal_numpy(compiled, monkeypatch):
     F = np.vstack([F, [[0, 0, 1]]])  # a collapsed face: no self loop
     n = int(F.max()) + 2
     V = np.random.default_rng(4).random((n, 3))
-    expected = smoothing.adjacency(F, n)
-    lengths = smoothing.edge_lengths(V, expected)
-    monkeypatch.setattr(kernels, "numba_loaded", lambda: True)
-    monkeypatch.setattr(kernels.THRESHOLDS, "faces", 0)
+    expected = neighbourhood.adjacency(F, n)
+    lengths = neighbourhood.edge_lengths(V, expected)
+    monkeypatch.setattr(jit, "numba_loaded", lambda: True)
+    monkeypatch.setattr(jit.THRESHOLDS, "faces", 0)
     if not compiled:
-        monkeypatch.setattr(kernels, "compiled", lambda kernel: kernel)
-    got = smoothing.adjacency(F, n)
+        monkeypatch.setattr(jit, "compiled", lambda kernel: kernel)
+    got = neighbourhood.adjacency(F, n)
     assert np.array_equal(got.indptr, expected.indptr) and np.array_equal(got.indices, expected.indices)
     assert got.indices.dtype == expected.indices.dtype and np.all(got.data == 1)
-    assert np.array_equal(smoothing.edge_lengths(V, got), lengths)
+    assert np.array_equal(neighbourhood.edge_lengths(V, got), lengths)
 
 
 def test_compiled_everywhere_runs_the_pipeline_compiled_and_restores_the_thresholds():
     from usd_skin_transfer import transfer_weights
     Vb, Fb, Wb, Vg, Fg = body_and_garment()
-    before = dataclasses.asdict(kernels.THRESHOLDS)
+    before = dataclasses.asdict(jit.THRESHOLDS)
     plain = transfer_weights(Vb, Fb, Wb, Vg, Fg)
-    with kernels.compiled_everywhere():
-        assert all(value == 0 for value in dataclasses.asdict(kernels.THRESHOLDS).values())
+    with jit.compiled_everywhere():
+        assert all(value == 0 for value in dataclasses.asdict(jit.THRESHOLDS).values())
         compiled = transfer_weights(Vb, Fb, Wb, Vg, Fg)
-    assert dataclasses.asdict(kernels.THRESHOLDS) == before
+    assert dataclasses.asdict(jit.THRESHOLDS) == before
     assert abs(compiled.weights_csr - plain.weights_csr).max() < 1e-10

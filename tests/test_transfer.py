@@ -6,8 +6,8 @@ import pytest
 from meshes import body_and_garment, body_weights, grid_tube, rotation
 from usd_skin_transfer import TOLERANCES, TransferSettings, transfer_weights
 from usd_skin_transfer.errors import InputError, SkinTransferError
-from usd_skin_transfer.influences import fade_small
-from usd_skin_transfer.matching import BodySurface
+from usd_skin_transfer.core.influences import fade_small
+from usd_skin_transfer.core.matching import BodySurface
 
 
 def assert_valid(result, n):

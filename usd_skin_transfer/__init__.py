@@ -5,18 +5,26 @@ Two front doors:
 * :func:`transfer_stage` binds every garment of a USD stage to its body's skeleton;
 * :func:`transfer_weights` does the same on numpy arrays.
 
-Importing the package registers the ``SkinTransferAPI`` schema with USD, so
-import it before opening any stage.
+The subpackages are loaded on first use, so ``usd_skin_transfer.core`` runs
+without USD. Importing the package still makes the ``SkinTransferAPI`` schema
+known to USD however USD is started afterwards (see :mod:`.usd`), so import it
+before opening any stage.
 """
+
+import importlib
+
+from .errors import SkinTransferError
+from .settings import DEFAULT_SETTINGS, TOLERANCES, TransferSettings
+from .usd import announce_schema
 
 __version__ = "0.1.0"
 
-# Import order is dependency order; schema first so USD's registry sees our plugin.
-from .errors import SkinTransferError  # noqa: E402
-from .settings import TransferSettings, DEFAULT_SETTINGS, TOLERANCES  # noqa: E402
-from . import schema  # noqa: E402,F401
-from .transfer import transfer_weights, TransferResult  # noqa: E402
-from .pipeline import transfer_stage  # noqa: E402
+#: Public names loaded on first access, and the module that is their home.
+_LAZY = {
+    "transfer_weights": "usd_skin_transfer.core.transfer",
+    "TransferResult": "usd_skin_transfer.core.results",
+    "transfer_stage": "usd_skin_transfer.usd.pipeline",
+}
 
 __all__ = [
     "SkinTransferError",
@@ -28,3 +36,15 @@ __all__ = [
     "transfer_stage",
     "__version__",
 ]
+
+announce_schema()
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))

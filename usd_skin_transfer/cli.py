@@ -166,8 +166,8 @@ def _fail(exc, args):
 
 
 def _run_transfer(args, overrides, progress):
-    from .pipeline import transfer_stage
-    from .report import summary_line
+    from .usd.pipeline import transfer_stage
+    from .quality.report import summary_line
 
     report = None
     try:
@@ -196,7 +196,7 @@ def _summaries(report, args, progress, summary_line):
 
 
 def _run_apply_api(args, values):
-    from .schema_authoring import apply_api_to_file
+    from .usd.schema_authoring import apply_api_to_file
 
     try:
         saved = apply_api_to_file(args.stage, args.prims, values)
