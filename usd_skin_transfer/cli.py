@@ -14,6 +14,7 @@ from pxr import UsdUtils
 from . import __version__
 from .errors import SettingsError, SkinTransferError
 from .settings import DEFAULT_SETTINGS, ISLAND_POLICIES, PRUNE_MODES, SOLVERS
+from .usd.combinations import MAX_COMBINATIONS, SCOPES
 
 PROG = "usdskintransfer"
 log = logging.getLogger(__name__)
@@ -60,6 +61,12 @@ def _transfer_parser():
                         help="garments already bound: skip (default), overwrite, or fail")
     parser.add_argument("--overwrite", dest="on_existing", action="store_const", const="overwrite",
                         help="alias for --on-existing overwrite")
+    parser.add_argument("--variants", choices=SCOPES, default="all",
+                        help="variant sets holding garments: bind every combination (all, the "
+                             "default) or only the stage's own selection (selected)")
+    parser.add_argument("--max-combinations", type=_positive_int, default=MAX_COMBINATIONS,
+                        metavar="N", help="fail when the variant sets holding garments make more "
+                                          f"combinations than this (default {MAX_COMBINATIONS})")
     parser.add_argument("--report", metavar="FILE", help="write a JSON report")
     parser.add_argument("--report-dir", metavar="DIR", help="write report.json (and pictures) here")
     parser.add_argument("--quality", action="store_true", help="compute quality metrics into the report")
@@ -71,6 +78,16 @@ def _transfer_parser():
     for flag, field, kwargs in _SETTING_FLAGS:
         settings.add_argument(flag, dest=field, default=None, **kwargs)
     return parser
+
+
+def _positive_int(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
 
 
 def _apply_api_parser():
@@ -174,7 +191,8 @@ def _run_transfer(args, overrides, progress):
         report = transfer_stage(args.stage, args.output, garments=args.garment, bodies=args.body,
                                 on_existing=args.on_existing, dry_run=args.dry_run,
                                 report=args.report, report_dir=args.report_dir,
-                                quality=args.quality, truth=args.truth, cli_overrides=overrides)
+                                quality=args.quality, truth=args.truth, cli_overrides=overrides,
+                                variants=args.variants, max_combinations=args.max_combinations)
     except SkinTransferError as exc:
         # One line on failure; per-garment details are in the JSON report.
         if progress is not None:

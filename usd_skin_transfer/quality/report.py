@@ -54,6 +54,10 @@ class GarmentReport:
         Quality metrics, when requested.
     verification : list of str
         Verification findings on this garment (empty = clean).
+    variants : list of dict
+        The variant selections the garment is defined in, outermost first
+        (``prim``, ``set``, ``variant``); empty outside variant sets. Its binding
+        lives inside them; :func:`selection_label` names them.
     """
 
     path: str
@@ -76,6 +80,7 @@ class GarmentReport:
     sources: dict = dataclasses.field(default_factory=dict)
     quality: object = None
     verification: list = dataclasses.field(default_factory=list)
+    variants: list = dataclasses.field(default_factory=list)
 
     def to_dict(self):
         """JSON-ready dict (numpy scalars converted)."""
@@ -130,6 +135,9 @@ class StageReport:
         Files actually replaced on disk.
     version : str
         Tool version.
+    selections : list of list of dict
+        Every combination of the variant sets holding garments the run composed
+        (each as ``prim``, ``set``, ``variant`` dicts); ``[[]]`` when none.
     """
 
     stage: str
@@ -139,6 +147,7 @@ class StageReport:
     garments: list = dataclasses.field(default_factory=list)
     written: list = dataclasses.field(default_factory=list)
     version: str = ""
+    selections: list = dataclasses.field(default_factory=list)
 
     @property
     def ok(self):
@@ -175,7 +184,8 @@ def summary_line(garment):
     -------
     str
     """
-    head = f"{garment.status:8s} <{garment.path}>"
+    label = selection_label(garment.variants)
+    head = f"{garment.status:8s} <{garment.path}>" + (f" {label}" if label else "")
     if garment.status in ("bound", "dry-run"):
         # "total" already holds the stages; summing it with them counted the time twice.
         seconds = garment.timings.get("total", sum(garment.timings.values()))
@@ -184,6 +194,27 @@ def summary_line(garment):
                 f"{garment.inpainted} inpainted, {garment.fallback} fallback, "
                 f"K={garment.influences}, {seconds:.2f}s")
     return f"{head}: {garment.reason}" if garment.reason else head
+
+
+def selection_label(choices):
+    """``{outfit=formal, coat=open}``; a set name used on two prims is prefixed by its prim.
+
+    Parameters
+    ----------
+    choices : sequence of dict
+        ``prim``, ``set``, ``variant`` each, outermost first.
+
+    Returns
+    -------
+    str
+        Empty for no choices.
+    """
+    if not choices:
+        return ""
+    names = [c["set"] for c in choices]
+    parts = [f"{c['prim']}:{c['set']}={c['variant']}" if names.count(c["set"]) > 1
+             else f"{c['set']}={c['variant']}" for c in choices]
+    return "{" + ", ".join(parts) + "}"
 
 
 def _island(island):

@@ -11,10 +11,10 @@ import os
 import time
 
 from .. import __version__
-from . import authoring, meshdata, schema
+from . import authoring, meshdata, schema, variants
 from ..errors import AuthoringError, SkinTransferError, prim_message
 from ..core.matching import BodySurface
-from ..quality.report import GarmentReport
+from ..quality.report import GarmentReport, selection_label
 from ..core.transfer import transfer_weights
 
 log = logging.getLogger(__name__)
@@ -40,7 +40,9 @@ def compute_jobs(stage, plans, result, options):
     options : dict
         ``base`` (TransferSettings), ``overrides`` (dict), ``on_existing``,
         ``quality`` (bool), ``report_dir`` (path or None), ``truth`` (path of
-        reference weights or None).
+        reference weights or None); optionally ``surfaces``, a dict that keeps
+        body surfaces for later calls (the same body under another variant
+        selection is not rebuilt).
 
     Returns
     -------
@@ -60,18 +62,20 @@ def compute_jobs(stage, plans, result, options):
             from ..quality import evaluation  # only --truth pays for the metrics' imports
 
             options = dict(options, truth_weights=evaluation.load_truth(options["truth"], skeleton.joints))
-        surfaces = {}
+        surfaces = options.get("surfaces", {})
         for garment in plan.garments:
             log.info("%s", garment.path, extra={"progress": (len(result.garments) + 1, total)})
+            selection = [c.to_dict() for c in variants.variant_chain(stage.GetPrimAtPath(garment.path))]
             try:
-                job = _garment(stage, plan, garment, skeleton, surfaces, options)
+                job = _garment(stage, plan, garment, skeleton, surfaces, options, selection)
             except SkinTransferError as exc:
                 failures.append(exc)
                 reason = str(exc).removeprefix(f"<{garment.path}>: ")
                 result.garments.append(GarmentReport(garment.path, "failed", reason=reason,
-                                                     skeleton=plan.skeleton))
+                                                     skeleton=plan.skeleton, variants=selection))
                 continue
             result.garments.append(job.report if isinstance(job, Job) else job)
+            result.garments[-1].variants = selection
             if isinstance(job, Job):
                 job.report.status = "dry-run" if result.dry_run else "bound"
                 jobs.append(job)
@@ -99,8 +103,8 @@ def _left_alone(prim, plan, garment, on_existing):
     return None
 
 
-def _garment(stage, plan, garment, skeleton, surfaces, options):
-    """A Job, or a GarmentReport for a garment left alone."""
+def _garment(stage, plan, garment, skeleton, surfaces, options, selection):
+    """A Job, or a GarmentReport for a garment left alone (``selection``: its variants)."""
     prim = stage.GetPrimAtPath(garment.path)
     alone = _left_alone(prim, plan, garment, options["on_existing"])
     if alone is not None:
@@ -119,7 +123,7 @@ def _garment(stage, plan, garment, skeleton, surfaces, options):
                                       result=transfer, settings=settings, truth=truth)
     if options["report_dir"]:
         picture_hook(options["report_dir"], skeleton=skeleton, body=body, garment=arrays,
-                     result=transfer)
+                     result=transfer, selection=selection)
     indices, weights = transfer.sparse_influences()
     custom = {"version": __version__, "settings": dataclasses.asdict(settings)}
     binding = authoring.GarmentBinding(garment.path, plan.skeleton, tuple(skeleton.joints), indices,
@@ -138,11 +142,16 @@ def _transfer(path, arrays, surface, settings, mask):
 
 
 def _surface(stage, plan, prim, skeleton, surfaces):
-    """(BodyArrays, BodySurface) for the garment's source bodies, built once per body set."""
+    """(BodyArrays, BodySurface) for the garment's source bodies, built once per body set.
+
+    The key holds the variants defining each body, so a body that a variant
+    selection changes is read again under it.
+    """
     sources = schema.source_bodies(prim)
-    key = tuple(sources) if sources else plan.bodies
+    paths = tuple(sources) if sources else plan.bodies
+    key = (plan.skeleton, paths, tuple(variants.variant_chain(stage.GetPrimAtPath(p)) for p in paths))
     if key not in surfaces:
-        body_plan = dataclasses.replace(plan, bodies=key)
+        body_plan = dataclasses.replace(plan, bodies=paths)
         body = meshdata.read_body(stage, body_plan, skeleton)
         surfaces[key] = (body, BodySurface(body.points, body.triangles, body.weights))
     return surfaces[key]
@@ -160,8 +169,19 @@ def quality_hook(*, skeleton, body, garment, result, settings, truth=None):
                                       result=result, settings=settings, truth=truth)
 
 
-def picture_hook(report_dir, *, skeleton, body, garment, result):
-    """PNG of one garment's transfer in ``report_dir``; skipped (logged) without matplotlib."""
+def picture_name(path, selection=()):
+    """File name of a garment's picture: its path, then its variants (``Top.outfit-formal.png``)."""
+    name = path.strip("/").replace("/", "_")
+    for choice in selection:
+        name += f".{choice['set']}-{choice['variant']}"
+    return name + ".png"
+
+
+def picture_hook(report_dir, *, skeleton, body, garment, result, selection=()):
+    """PNG of one garment's transfer in ``report_dir``; skipped (logged) without matplotlib.
+
+    ``selection``: the garment's variants (report form), in the file name and title.
+    """
     try:
         from ..quality import baselines, pictures, poses
         test_poses = poses.test_poses(skeleton.joints, skeleton.parents, skeleton.bind_transforms)
@@ -169,9 +189,10 @@ def picture_hook(report_dir, *, skeleton, body, garment, result):
             return None
         closest = baselines.closest_point_weights(garment.points, body.points, body.triangles,
                                                   body.weights)
-        name = garment.path.strip("/").replace("/", "_") + ".png"
+        title = f"{garment.path} {selection_label(selection)}".strip()
         return pictures.transfer_picture(
-            os.path.join(os.fspath(report_dir), name), garment.path, garment.points,
+            os.path.join(os.fspath(report_dir), picture_name(garment.path, selection)), title,
+            garment.points,
             garment.triangles, (result.matched, result.inpainted, result.fallback), closest,
             result.weights_csr, test_poses)
     except ImportError as exc:

@@ -2,12 +2,18 @@
 
 Order of work, so a failure anywhere leaves every file as it was:
 
-1. open the stage (or an in-memory overlay sublayering it) and discover;
-2. compute every garment's weights (one ``BodySurface`` per body set, reused);
-3. author every binding in memory, check shadowing, verify the composed result;
+1. open the stage (or an in-memory overlay sublayering it) and find every
+   combination of the variant sets that hold garments (:mod:`.combinations`);
+2. under each, discover and compute every garment not met before (one
+   ``BodySurface`` per body, reused; :mod:`.runs`);
+3. under each, author its garments' bindings in memory (inside the variants that
+   define them) and check shadowing; then, under each again, verify every garment
+   it composes;
 4. check every dirtied layer can be saved, export each to a sibling temp file,
    then ``os.replace`` them all. On any failure the temps are removed and the
    in-memory edits are discarded.
+
+Combinations are composed in the stage's session layer, which is never saved.
 """
 
 import logging
@@ -16,10 +22,12 @@ import os
 from pxr import Usd
 
 from .. import __version__
-from . import authoring, discovery, saving, verification
+from . import authoring, saving, verification
+from .combinations import MAX_COMBINATIONS, combinations
 from ..errors import AuthoringError, SkinTransferError
-from .jobs import compute_jobs
+from .runs import compute_runs, labelled
 from ..quality.report import StageReport
+from .variants import Choice, apply_selection, in_place_target, overlay_target
 from ..settings import DEFAULT_SETTINGS
 
 log = logging.getLogger(__name__)
@@ -29,7 +37,8 @@ ON_EXISTING = ("skip", "overwrite", "error")
 
 def transfer_stage(stage, output=None, *, settings=None, garments=None, bodies=None,
                    on_existing="skip", dry_run=False, report=None, report_dir=None,
-                   quality=False, truth=None, cli_overrides=None):
+                   quality=False, truth=None, cli_overrides=None, variants="all",
+                   max_combinations=MAX_COMBINATIONS):
     """Bind every garment of ``stage`` to its body's skeleton.
 
     Parameters
@@ -58,6 +67,12 @@ def transfer_stage(stage, output=None, *, settings=None, garments=None, bodies=N
         error against them to the quality figures (implies ``quality``).
     cli_overrides : dict, optional
         Setting name -> value given on the command line.
+    variants : {"all", "selected"}
+        ``all``: bind the garments of every combination of the variant sets that
+        hold garments, each inside the variants defining it; ``selected``: only
+        under the stage's own selection (still authored inside its variants).
+    max_combinations : int
+        More combinations than this is an error (nothing is computed).
 
     Returns
     -------
@@ -81,15 +96,19 @@ def transfer_stage(stage, output=None, *, settings=None, garments=None, bodies=N
                "on_existing": on_existing, "quality": quality, "report_dir": report_dir,
                "truth": truth}
     try:
-        plans = discovery.discover(usd_stage, garments=garments, bodies=bodies)
-        jobs = compute_jobs(usd_stage, plans, result, options)
+        selections = combinations(usd_stage, variants, max_combinations)
+        result.selections = [[Choice(p, s, v).to_dict() for (p, s), v in sel.items()]
+                             for sel in selections]
+        runs = compute_runs(usd_stage, selections, result, options, garments=garments, bodies=bodies)
         if not dry_run:
-            result.written = _write(usd_stage, jobs, overlay, output)
+            result.written = _write(usd_stage, runs, overlay, output)
     except SkinTransferError as exc:
         _mark_unwritten(result, exc)
         exc.report = result
         _write_reports(result, report, report_dir)
         raise
+    finally:
+        apply_selection(usd_stage, {})
     _write_reports(result, report, report_dir)
     return result
 
@@ -113,42 +132,63 @@ def _open(stage_path, output):
 # --------------------------------------------------------------------------- write
 
 
-def _write(stage, jobs, overlay, output):
-    """Author, check, verify and save; returns the files replaced."""
-    before = _dirty_layers(stage)
+def _write(stage, runs, overlay, output):
+    """Author, check and verify under every combination, then save; returns the files replaced."""
+    before = _dirty_layers(stage, runs)
     try:
-        layers_by_garment = _author_all(stage, jobs, overlay, output)
-        _verify(stage, jobs)
+        layers_by_garment = {}
+        for run in runs:
+            apply_selection(stage, run.selection)
+            layers_by_garment.update(_author_all(stage, run, overlay, output))
+        jobs = [job for run in runs for job in run.jobs]
+        for run in runs:
+            apply_selection(stage, run.selection)
+            _verify(stage, run, jobs)
+        apply_selection(stage, {})
         if overlay is not None:
             return saving.save_overlay(overlay, output)
-        dirty = [layer for layer in _dirty_layers(stage) if layer not in before]
+        dirty = [layer for layer in _dirty_layers(stage, runs) if layer not in before]
         return saving.save_layers(dirty, _owners(dirty, layers_by_garment))
     except BaseException:
         if overlay is None:
-            saving.discard_edits([x for x in _dirty_layers(stage) if x not in before])
+            saving.discard_edits([x for x in _dirty_layers(stage, runs) if x not in before])
         raise
 
 
-def _author_all(stage, jobs, overlay, output):
-    target = Usd.EditTarget(overlay) if overlay is not None else None
-    authored = [authoring.author_binding(stage, job.binding, target) for job in jobs]
+def _author_all(stage, run, overlay, output):
+    """Author ``run``'s jobs while it is composed: in the overlay inside their variants, or in place."""
+    authored = []
+    for job in run.jobs:
+        path = job.binding.path
+        if overlay is not None:
+            target = overlay_target(overlay, path, run.chains[path])
+        else:
+            target = in_place_target(stage.GetPrimAtPath(path))
+        authored.append(authoring.author_binding(stage, job.binding, target))
     problems = []
-    for job, done in zip(jobs, authored):
+    for job, done in zip(run.jobs, authored):
         # The overlay is built in a scratch layer; report the file it becomes.
         job.report.layer = str(output) if overlay is not None else done.layer
         problems += authoring.shadowing_problems(stage, done, job.binding.skeleton)
     if problems:
         hint = "" if overlay is not None else "; write an overlay with -o instead"
-        raise AuthoringError(problems[0] + hint)
+        raise labelled(AuthoringError(problems[0] + hint), run.label)
     return {done.path: done.layers for done in authored}
 
 
-def _verify(stage, jobs):
-    checked = verification.verify_garments(stage, {j.binding.path: j.binding.skeleton for j in jobs})
+def _verify(stage, run, jobs):
+    """Verify every garment ``run`` composes (its own jobs and those met before)."""
+    checked = verification.verify_garments(stage, run.garments)
     for job in jobs:
-        job.report.verification = checked.for_garment(job.binding.path)
+        if run.garments.get(job.binding.path) and job.report.variants == _report_form(run, job):
+            found = [m for m in checked.for_garment(job.binding.path) if m not in job.report.verification]
+            job.report.verification += found
     if not checked.ok:
-        raise AuthoringError(checked.findings[0].message)
+        raise labelled(AuthoringError(checked.findings[0].message), run.label)
+
+
+def _report_form(run, job):
+    return [c.to_dict() for c in run.chains[job.binding.path]]
 
 
 def _owners(layers, layers_by_garment):
@@ -170,6 +210,8 @@ def _write_reports(result, report, report_dir):
 
 # --------------------------------------------------------------------------- layers
 
-def _dirty_layers(stage):
+def _dirty_layers(stage, runs):
+    """Dirty layers of every combination (each run holds its layers, so none is released)."""
     session = stage.GetSessionLayer()
-    return [layer for layer in stage.GetUsedLayers() if layer.dirty and layer != session]
+    used = {layer.identifier: layer for run in runs for layer in run.layers}
+    return [layer for layer in used.values() if layer.dirty and layer != session]
