@@ -110,6 +110,16 @@ def load_truth(path, joints):
     return out
 
 
+def _why_missing(key, value):
+    """Why figure ``key`` has no finite value (``value`` NaN, inf or None)."""
+    if key.startswith("stretch"):
+        return ("an edge collapses to zero length in a pose" if value is not None and np.isinf(value)
+                else "the weights give points that are not finite")
+    if key == "follow":
+        return "no garment point lies within D/2 of the body at rest, so nothing can follow it"
+    return "the reference weights give no finite error"
+
+
 def pipeline_quality(skeleton, body, garment, result, settings=None, truth=None):
     """Quality of a pipeline transfer, with both baselines for scale.
 
@@ -134,11 +144,15 @@ def pipeline_quality(skeleton, body, garment, result, settings=None, truth=None)
         ``poses`` (names), ``stretch_p99``, ``stretch_p999``, ``follow``,
         ``closest_point`` and ``plain`` (the same three for each baseline; the
         plain paper method gives ``{"failure": why}`` where it cannot run);
-        floats, NaN/inf as ``None`` so the dict is JSON-ready.
+        floats, NaN/inf as ``None`` so the dict is JSON-ready. Nothing is left
+        unexplained: ``missing_roles`` names the roles no joint name gives (the
+        poses they cost are not scored), ``unscored`` says why there are no
+        figures at all, ``why_missing`` says why a figure is ``None``.
     """
-    from .poses import test_poses
+    from .poses import missing_roles, missing_roles_message, test_poses
 
-    poses = test_poses(skeleton.joints, skeleton.parents, skeleton.bind_transforms)
+    poses = test_poses(skeleton.joints, skeleton.parents, skeleton.bind_transforms,
+                       getattr(skeleton, "up", None))
     ratio = getattr(settings, "max_distance_ratio", DISTANCE_RATIO)
     D = matching_distance(garment.points, ratio)
     keys = ("stretch_p99", "stretch_p999", "follow")
@@ -153,10 +167,17 @@ def pipeline_quality(skeleton, body, garment, result, settings=None, truth=None)
     def numbers(W):
         q = garment_quality(garment.points, garment.triangles, W, body.points, body.triangles,
                             body.weights, poses, D=D, truth=truth)
-        return {k: (q[k] if q.get(k) is not None and np.isfinite(q[k]) else None) for k in keys}
+        out = {k: (q[k] if q.get(k) is not None and np.isfinite(q[k]) else None) for k in keys}
+        why = {k: _why_missing(k, q.get(k)) for k in keys if out[k] is None}
+        return dict(out, why_missing=why) if why else out
 
     out = {"poses": [p.name for p in poses]}
+    missing = missing_roles(skeleton.joints, skeleton.parents)[0]
+    if missing:
+        out["missing_roles"] = missing
     if not poses:
+        out["unscored"] = (missing_roles_message(skeleton.joints, skeleton.parents)
+                           or "no test pose can be built for this skeleton")
         return out
     out.update(numbers(result.weights))
     out["closest_point"] = numbers(baselines.closest_point_weights(

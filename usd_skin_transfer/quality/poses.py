@@ -164,6 +164,17 @@ def _spine_twist(b):
     return rot
 
 
+#: The roles each pose turns (``_hand_*`` and ``chest`` are optional refinements).
+POSE_ROLES = {
+    "arms_raised": ("upperarm_L", "upperarm_R"),
+    "arms_lowered": ("upperarm_L", "upperarm_R"),
+    "arms_forward": ("upperarm_L", "upperarm_R", "forearm_L", "forearm_R"),
+    "stride": ("thigh_L", "thigh_R", "calf_L"),
+    "straddle": ("thigh_L", "thigh_R"),
+    "sitting": ("thigh_L", "thigh_R", "calf_L", "calf_R"),
+    "spine_twist": ("spine", "neck"),
+}
+
 _POSES = (
     ("arms_raised", lambda b: _arms_frontal(b, 70.0, b.f.up)),
     ("arms_lowered", lambda b: _arms_frontal(b, 65.0, -b.f.up)),
@@ -188,8 +199,9 @@ def test_poses(joint_names, parents, bind_transforms, up_axis="Y"):
     bind_transforms : (J, 4, 4) float array
         Bind transforms in skeleton space, row-vector convention (translation
         in row 3).
-    up_axis : str or None
-        Stage up axis, used only when hips→head is not available.
+    up_axis : str, (3,) array or None
+        Stage up axis (``"Y"``, ``"Z"`` or a skeleton-space vector), used only when
+        hips→head is not available.
 
     Returns
     -------
@@ -222,4 +234,38 @@ def test_poses(joint_names, parents, bind_transforms, up_axis="Y"):
 
 # pytest would otherwise collect ``test_poses`` when a test module imports it by name.
 test_poses.__test__ = False
+
+
+def missing_roles(joint_names, parents):
+    """The roles test poses need that no joint name gives, and the poses they cost.
+
+    Parameters
+    ----------
+    joint_names : (J,) sequence of str
+    parents : (J,) int array
+
+    Returns
+    -------
+    roles : list of str
+        Sorted; empty when every pose can be built.
+    poses : list of str
+        The poses that cannot be built, in :data:`POSE_ROLES` order.
+    """
+    found = find_roles(joint_names, np.asarray(parents, dtype=np.int64))
+    if not any(f"{r}_L" in found and f"{r}_R" in found for r in ("upperarm", "thigh")):
+        # No left/right pair: only the spine is usable (see test_poses).
+        found = {k: v for k, v in found.items() if k in ("spine", "chest", "neck")}
+    missing = {r for needs in POSE_ROLES.values() for r in needs if r not in found}
+    lost = [name for name, needs in POSE_ROLES.items() if any(r in missing for r in needs)]
+    return sorted(missing), lost
+
+
+def missing_roles_message(joint_names, parents):
+    """One sentence naming the missing roles and the skipped poses, or None when none is missing."""
+    roles, lost = missing_roles(joint_names, parents)
+    if not roles:
+        return None
+    examples = ", ".join(repr(str(n).split("/")[-1]) for n in list(joint_names)[:4])
+    return (f"no joint is recognised as {', '.join(roles)} (joints are named like {examples}); "
+            f"test poses skipped: {', '.join(lost)}")
 

@@ -4,16 +4,27 @@ Joints are recognised by their leaf name (case-insensitive, any ``ns:`` prefix
 dropped) in the common humanoid naming styles:
 
 * Mixamo / Ready Player Me: ``LeftArm LeftForeArm LeftUpLeg LeftLeg Spine
-  Spine1 Spine2 Neck`` (optionally ``mixamorig:LeftArm``);
+  Spine1 Spine2 Neck``, also namespaced. USD names cannot hold ``:``, so
+  Mixamo's ``mixamorig:LeftArm`` arrives as ``mixamorig_LeftArm`` (or
+  ``mixamorig1_``, ``mixamorig2_`` ...);
 * VRM humanoid: ``leftUpperArm leftLowerArm leftUpperLeg leftLowerLeg spine
-  chest upperChest neck``;
+  chest upperChest neck``, and its snake_case form ``upper_arm_L lower_leg_R``;
+  VRoid's ``J_Bip_L_UpperArm J_Bip_C_Spine``;
 * Unreal: ``upperarm_l lowerarm_l thigh_l calf_l spine_01.. neck_01``;
 * ``L_`` / ``R_`` prefixes or ``_L`` / ``_R`` suffixes (``L_UpperArm L_Elbow
-  L_Hip L_Knee``, ``UpperArm_L`` ...).
+  L_Hip L_Knee``, ``UpperArm_L`` ...), with ``C_`` for the centre; 3ds Max's
+  ``Bip01_L_UpperArm``, Character Creator's ``CC_Base_L_Upperarm``, Rigify's
+  ``DEF_upper_arm_L``.
+
+Known rig prefixes (:data:`RIG_PREFIX`) are dropped from every leaf; a leading
+``token_`` that most joints share (a rig's own namespace, ``Armature_``) is tried
+dropped too, and kept dropped when it finds more roles.
 
 When several joints fit a role, the first name in the role's list wins, then
 the joint nearest the root.
 """
+
+import collections
 
 import re
 
@@ -30,7 +41,12 @@ _HIPS = ("hips", "pelvis", "hip", "root")
 _HEAD = ("head",)
 _SPINE = re.compile(r"^(spine\d*|chest|upperchest)$")
 _NECK = re.compile(r"^neck\d*$")
+#: Rig namespaces dropped from every leaf name (lower case; ``mixamorig7_``, ``bip01_`` ...).
+RIG_PREFIX = re.compile(r"^(?:mixamorig\d*|bip\d+|cc_base|j_bip|def)[_:.\-\s]")
+#: Leading tokens that are sides or the centre, never a namespace to drop.
+_SIDE_TOKENS = ("l", "r", "c", "left", "right", "center", "centre")
 _SIDE_PATTERNS = (
+    (re.compile(r"^c[_.](.+)$"), ""),
     (re.compile(r"^left[_.]?(.+)$"), "L"),
     (re.compile(r"^right[_.]?(.+)$"), "R"),
     (re.compile(r"^l[_.](.+)$"), "L"),
@@ -40,27 +56,58 @@ _SIDE_PATTERNS = (
 )
 
 
-def leaf_key(joint_path):
+def leaf_key(joint_path, prefix=""):
     """Normalise a joint path to ``(side, base)`` for role matching.
 
     Parameters
     ----------
     joint_path : str
-        Joint path such as ``"Hips/Spine/mixamorig:LeftArm"``.
+        Joint path such as ``"Hips/Spine/mixamorig_LeftArm"``.
+    prefix : str
+        A lower-case namespace to drop too (:func:`shared_prefix`).
 
     Returns
     -------
     side : str
         ``"L"``, ``"R"`` or ``""``.
     base : str
-        Lower-case leaf name without namespace, side token, ``_`` and ``.``.
+        Lower-case leaf name without namespace, rig prefix, side token, ``_`` and ``.``.
     """
-    leaf = str(joint_path).split("/")[-1].split(":")[-1].lower()
+    leaf = RIG_PREFIX.sub("", _leaf(joint_path))
+    if prefix and leaf.startswith(prefix) and len(leaf) > len(prefix):
+        leaf = leaf[len(prefix):]
     for pattern, side in _SIDE_PATTERNS:
         m = pattern.match(leaf)
         if m:
             return side, re.sub(r"[_.\s]", "", m.group(1))
     return "", re.sub(r"[_.\s]", "", leaf)
+
+
+def _leaf(joint_path):
+    """Lower-case leaf name of a joint path, any ``ns:`` prefix dropped."""
+    return str(joint_path).split("/")[-1].split(":")[-1].lower()
+
+
+def shared_prefix(joint_names):
+    """A leading ``token_`` most joints share (a rig's namespace), or ``""``.
+
+    Parameters
+    ----------
+    joint_names : sequence of str
+
+    Returns
+    -------
+    str
+        Lower case, with its separator; empty when no token is shared by half
+        the joints or the shared one is a side (``L_``).
+    """
+    leaves = [RIG_PREFIX.sub("", _leaf(n)) for n in joint_names]
+    heads = (re.match(r"^[a-z0-9]+[_.]", leaf) for leaf in leaves)
+    tokens = collections.Counter(m.group(0) for m in heads if m)
+    if not tokens:
+        return ""
+    token, count = tokens.most_common(1)[0]
+    return token if count * 2 >= len(leaves) and token[:-1] not in _SIDE_TOKENS else ""
 
 
 def _depths(parents):
@@ -116,8 +163,18 @@ def find_roles(joint_names, parents):
         Keys among ``upperarm_L/R, forearm_L/R, thigh_L/R, calf_L/R, hips,
         head, spine, chest, neck``; a role that is not found is absent.
     """
-    keys = [leaf_key(n) for n in joint_names]
     depth = _depths(parents)
+    roles = _roles([leaf_key(n) for n in joint_names], parents, depth)
+    prefix = shared_prefix(joint_names)
+    if prefix:
+        other = _roles([leaf_key(n, prefix) for n in joint_names], parents, depth)
+        if len(other) > len(roles):
+            roles = other
+    return roles
+
+
+def _roles(keys, parents, depth):
+    """Roles from ``leaf_key`` results (see :func:`find_roles`)."""
     roles = {}
     for role, bases in _SIDED_ROLES.items():
         for side in "LR":
@@ -178,4 +235,4 @@ def hand_roles(joint_names, parents, roles):
     return out
 
 
-__all__ = ["leaf_key", "find_roles", "hand_roles", "topological_order"]
+__all__ = ["leaf_key", "find_roles", "hand_roles", "shared_prefix", "topological_order"]

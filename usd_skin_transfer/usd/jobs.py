@@ -63,6 +63,8 @@ def compute_jobs(stage, plans, result, options):
 
             options = dict(options, truth_weights=evaluation.load_truth(options["truth"], skeleton.joints))
         surfaces = options.get("surfaces", {})
+        if options["quality"] or options["report_dir"] or options.get("truth"):
+            _warn_missing_roles(skeleton, options.setdefault("warned", set()))
         for garment in plan.garments:
             log.info("%s", garment.path, extra={"progress": (len(result.garments) + 1, total)})
             selection = [c.to_dict() for c in variants.variant_chain(stage.GetPrimAtPath(garment.path))]
@@ -155,6 +157,16 @@ def _surface(stage, plan, prim, skeleton, surfaces):
         body = meshdata.read_body(stage, body_plan, skeleton)
         surfaces[key] = (body, BodySurface(body.points, body.triangles, body.weights))
     return surfaces[key]
+
+
+def _warn_missing_roles(skeleton, warned):
+    """Say once per skeleton which roles its joint names lack, so no figure is silently missing."""
+    from ..quality.poses import missing_roles_message
+
+    message = missing_roles_message(skeleton.joints, skeleton.parents)
+    if message and skeleton.path not in warned:
+        warned.add(skeleton.path)
+        log.warning("%s", prim_message(skeleton.path, message))
 
 
 def quality_hook(*, skeleton, body, garment, result, settings, truth=None):
