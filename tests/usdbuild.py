@@ -580,3 +580,44 @@ def write_layer_composition(tmpdir):
     garments = {"Pants": "/Char/Garments/Pants", "Shirt": "/Char/Garments/Shirt",
                 "Hat": "/Char/Garments/HatGrp/Hat", "Jacket": "/Char/Garments/Jacket"}
     return LayerCase(files["shot"], files, "/Char", body.skeleton, body.bodies[0], garments)
+
+
+# ---------------------------------------------------------------------------
+# up axis
+
+
+#: Row-vector rotation taking +Y up to +Z up (+90 degrees about X): (x, y, z) -> (x, -z, y).
+Y_TO_Z = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+
+
+def make_z_up(stage):
+    """Turn a character authored +Y up (identity prim transforms) into a native +Z-up one.
+
+    Every Mesh's points (and authored normals) and every Skeleton's bind transforms
+    are rotated by :data:`Y_TO_Z` (rest transforms derived again), and the stage's
+    ``upAxis`` becomes Z: the character now stands along +Z and faces -Y, in
+    skeleton space as in the world.
+
+    Parameters
+    ----------
+    stage : Usd.Stage
+        Edited in its current edit target.
+    """
+    R4 = np.eye(4)
+    R4[:3, :3] = Y_TO_Z
+    for prim in stage.Traverse():
+        if prim.IsA(UsdGeom.Mesh):
+            for name in ("points", "normals", "primvars:normals"):
+                attr = prim.GetAttribute(name)
+                value = attr.Get() if attr else None
+                if value is not None:
+                    rotated = (np.asarray(value, np.float64) @ Y_TO_Z).astype(np.float32)
+                    attr.Set(type(value).FromNumpy(rotated))
+        elif prim.IsA(UsdSkel.Skeleton):
+            skel = UsdSkel.Skeleton(prim)
+            bind = np.asarray(skel.GetBindTransformsAttr().Get(), np.float64) @ R4
+            bind = Vt.Matrix4dArray([Gf.Matrix4d(m.tolist()) for m in bind])
+            skel.GetBindTransformsAttr().Set(bind)
+            topology = UsdSkel.Topology(list(skel.GetJointsAttr().Get()))
+            skel.GetRestTransformsAttr().Set(UsdSkel.ComputeJointLocalTransforms(topology, bind))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)

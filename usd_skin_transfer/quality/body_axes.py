@@ -27,8 +27,15 @@ class BodyFrame:
     front: np.ndarray
 
 
+#: The stage's up axis is kept as the body's when hips -> head is within this many degrees.
+UPRIGHT_DEGREES = 30.0
+
+
 def up_vector(up_axis):
-    """Unit vector of the stage up axis (``"Y"`` when unknown)."""
+    """Unit vector of the stage up axis: ``"Y"``/``"Z"``/``"X"`` (``"Y"`` when unknown), or a (3,) vector."""
+    if up_axis is not None and not isinstance(up_axis, str):
+        v = unit(np.asarray(up_axis, dtype=np.float64))
+        return np.array(_UP_AXES["Y"]) if v is None else v
     return np.array(_UP_AXES.get(str(up_axis or "Y").upper(), _UP_AXES["Y"]))
 
 
@@ -47,8 +54,9 @@ def body_frame(positions, roles, up_axis="Y"):
         Rest (bind) positions of the joints in skeleton space.
     roles : dict[str, int]
         Output of :func:`.skeleton_roles.find_roles`.
-    up_axis : str or None
-        Stage up axis (``"Y"`` or ``"Z"``), used when hips→head is unknown.
+    up_axis : str, (3,) array or None
+        Stage up axis (``"Y"``, ``"Z"`` or a vector in skeleton space), used when
+        hips→head is unknown.
 
     Returns
     -------
@@ -67,6 +75,39 @@ def body_frame(positions, roles, up_axis="Y"):
             left = unit(left - np.dot(left, up) * up)
     if left is None:
         return None
+    return BodyFrame(up=up, left=left, front=np.cross(left, up))
+
+
+def view_frame(positions, roles, up_axis):
+    """The axes to look at the body with: always a frame, upright in the stage's up axis.
+
+    The stage's up axis is the frame's up unless hips→head says the body stands
+    otherwise (more than :data:`UPRIGHT_DEGREES` away); left comes from the sided
+    joints, else it is the skeleton axis least aligned with up (X first), and
+    ``front = left × up``, so a Y-up character facing +Z and a Z-up one facing −Y
+    are both seen from the front with their left on the right of the picture.
+
+    Parameters
+    ----------
+    positions : (J, 3) float array
+        Rest joint positions, skeleton space.
+    roles : dict[str, int]
+    up_axis : str or (3,) array
+        Stage up axis (a vector: in skeleton space).
+
+    Returns
+    -------
+    BodyFrame
+    """
+    stage_up = up_vector(up_axis)
+    frame = body_frame(positions, roles, stage_up)
+    up = stage_up
+    if frame is not None and np.degrees(np.arccos(np.clip(frame.up @ stage_up, -1, 1))) > UPRIGHT_DEGREES:
+        up = frame.up
+    left = None if frame is None else unit(frame.left - np.dot(frame.left, up) * up)
+    if left is None:
+        axis = np.eye(3)[int(np.argmin(np.abs(up) + np.array([0.0, 1e-6, 2e-6])))]
+        left = unit(axis - np.dot(axis, up) * up)
     return BodyFrame(up=up, left=left, front=np.cross(left, up))
 
 

@@ -1,12 +1,19 @@
 """PNG pictures of a garment's transfer for ``--report-dir`` (needs matplotlib).
 
-One picture per garment, three panels side by side, all seen from the front
-(orthographic, faces painted back to front):
+One picture per garment, three panels side by side (orthographic, faces painted
+back to front):
 
-1. the rest shape coloured by how each vertex got its weights — matched
-   (copied from the body) blue, inpainted white, island fallback orange;
+1. the rest shape seen from the front, upright in the body's own axes (the
+   stage's up axis; :func:`.body_axes.view_frame`), coloured by how each vertex
+   got its weights: matched (copied from the body) blue, inpainted white,
+   island fallback orange;
 2. closest-point weights in the worst test pose, faces coloured by stretch;
-3. our weights in the same pose, same colour scale.
+3. our weights in the same pose, same colour scale, same view.
+
+The worst pose is drawn from the side of the body that shows its stretch
+(:func:`stretch_view`): a sitting pose folds the hips towards a front view,
+where the stretch would be seen edge-on (views are chosen in :mod:`.views`).
+Each panel is sized to the garment's outline so the garment fills it.
 
 matplotlib is optional (``pip install usd_skin_transfer[report]``); it is
 imported only when a picture is drawn, and only through its object API with
@@ -19,14 +26,15 @@ from pathlib import Path
 import numpy as np
 
 from .metrics import stretch
+from .views import STRETCH_VMAX, project, stretch_view, view_axes
 
 log = logging.getLogger(__name__)
 
 MATCHED_RGBA = (0.20, 0.40, 0.85, 1.0)
 INPAINTED_RGBA = (1.0, 1.0, 1.0, 1.0)
 FALLBACK_RGBA = (1.0, 0.55, 0.10, 1.0)
-#: Stretch (|log length ratio|) shown at the top of the colour scale.
-STRETCH_VMAX = 0.5
+#: Panel height and the figure's largest width, inches.
+PANEL_HEIGHT, MAX_WIDTH = 4.2, 16.0
 
 
 def _matplotlib():
@@ -40,26 +48,6 @@ def _matplotlib():
         raise ImportError("usd_skin_transfer pictures need matplotlib: "
                           "pip install usd_skin_transfer[report]") from exc
     return cm, colormaps, colors, FigureCanvasAgg, PolyCollection, Figure
-
-
-def project(points, left=(1.0, 0.0, 0.0), up=(0.0, 1.0, 0.0), front=(0.0, 0.0, 1.0)):
-    """Front view coordinates of points.
-
-    Parameters
-    ----------
-    points : (n, 3) float array
-    left, up, front : (3,) float arrays
-        The body's axes; the character's left appears on the picture's right.
-
-    Returns
-    -------
-    xy : (n, 2) float64 array
-        Screen coordinates.
-    depth : (n,) float64 array
-        Distance towards the viewer.
-    """
-    P = np.asarray(points, dtype=np.float64)
-    return np.stack([P @ np.asarray(left), P @ np.asarray(up)], axis=1), P @ np.asarray(front)
 
 
 def status_face_colors(faces, matched, inpainted, fallback):
@@ -115,22 +103,54 @@ def worst_pose(stretch_results):
     return int(np.argmax(scores))
 
 
-def _draw_mesh(ax, poly_cls, points, faces, face_rgba, axes):
-    """Paint faces back to front on a 2D axis."""
-    xy, depth = project(points, *axes)
+def _extent(xy):
+    """(xmin, xmax, ymin, ymax) of screen points with a small margin."""
+    lo, hi = xy.min(axis=0), xy.max(axis=0)
+    pad = 0.03 * max(float(np.max(hi - lo)), 1e-12)
+    return lo[0] - pad, hi[0] + pad, lo[1] - pad, hi[1] + pad
+
+
+def _fit(extent, width, height):
+    """``extent`` grown about its centre to the box's shape (so no axis is squashed)."""
+    cx, cy = (extent[0] + extent[1]) / 2, (extent[2] + extent[3]) / 2
+    scale = max((extent[1] - extent[0]) / width, (extent[3] - extent[2]) / height)
+    return cx - scale * width / 2, cx + scale * width / 2, cy - scale * height / 2, cy + scale * height / 2
+
+
+def _draw_mesh(ax, poly_cls, xy, depth, faces, face_rgba, extent):
+    """Paint faces back to front, ``extent`` (already the box's shape) filling the axes."""
     F = np.asarray(faces, dtype=np.int64)
     order = np.argsort(depth[F].mean(axis=1))
     ax.add_collection(poly_cls(xy[F[order]], facecolors=face_rgba[order],
                                edgecolors=(0, 0, 0, 0.15), linewidths=0.1))
-    ax.set_xlim(xy[:, 0].min(), xy[:, 0].max())
-    ax.set_ylim(xy[:, 1].min(), xy[:, 1].max())
-    ax.set_aspect("equal")
+    ax.set_xlim(extent[0], extent[1])
+    ax.set_ylim(extent[2], extent[3])
     ax.set_facecolor((0.85, 0.85, 0.85))
     ax.set_xticks([])
     ax.set_yticks([])
 
 
-def garment_picture(path, title, points, faces, status, panels, axes=None):
+def panel_widths(extents, height=PANEL_HEIGHT, max_width=MAX_WIDTH):
+    """Panel (width, height) in inches, each the shape of its garment's outline.
+
+    Parameters
+    ----------
+    extents : sequence of (xmin, xmax, ymin, ymax)
+    height, max_width : float
+        Panel height; the panels' total width is kept within ``max_width`` by
+        lowering them all.
+
+    Returns
+    -------
+    widths : list of float
+    height : float
+    """
+    aspects = [np.clip((e[1] - e[0]) / max(e[3] - e[2], 1e-12), 0.45, 4.0) for e in extents]
+    height = min(height, max_width / sum(aspects))
+    return [float(a * height) for a in aspects], float(height)
+
+
+def garment_picture(path, title, points, faces, status, panels, axes=None, view=None):
     """Write one garment's PNG: status panel plus stretch panels.
 
     Parameters
@@ -147,7 +167,10 @@ def garment_picture(path, title, points, faces, status, panels, axes=None):
     panels : sequence of (str, (n, 3) float array, (m,) float array)
         Label, posed points and per-face stretch of each method.
     axes : tuple of three (3,) arrays, optional
-        The body's ``(left, up, front)``; default +X, +Y, +Z.
+        The body's ``(left, up, front)`` for the rest panel; default +X, +Y, +Z.
+    view : tuple of three (3,) arrays, optional
+        ``(screen right, up, towards the viewer)`` of the posed panels
+        (:func:`view_axes`); default ``axes``.
 
     Returns
     -------
@@ -156,21 +179,37 @@ def garment_picture(path, title, points, faces, status, panels, axes=None):
     """
     cm, colormaps, colors, canvas_cls, poly_cls, figure_cls = _matplotlib()
     axes = axes or ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
-    fig = figure_cls(figsize=(4.0 * (1 + len(panels)), 5.0), dpi=100)
+    view = view or axes
+    rest = project(points, *axes)
+    posed = [project(p, *view) for _, p, _ in panels]
+    # Each panel fits its own outline: a torn closest-point garment reaching the hands
+    # must not shrink ours to a speck.
+    extents = [_extent(xy) for xy, _ in [rest] + posed]
+    widths, height = panel_widths(extents)
+    extents = [_fit(e, w, height) for e, w in zip(extents, widths)]
+    gap, bar, top, bottom = 0.3, 1.0 if panels else 0.2, 0.9, 0.15
+    fig_w, fig_h = sum(widths) + gap * (len(widths) + 1) + bar, height + top + bottom
+    fig = figure_cls(figsize=(fig_w, fig_h), dpi=100)
     canvas_cls(fig)
-    ax = fig.add_subplot(1, 1 + len(panels), 1)
-    _draw_mesh(ax, poly_cls, points, faces, status_face_colors(faces, *status), axes)
-    ax.set_title("matched blue / inpainted white / fallback orange", fontsize=8)
+    x = gap
+    boxes = []
+    for w in widths:
+        boxes.append(fig.add_axes([x / fig_w, bottom / fig_h, w / fig_w, height / fig_h]))
+        x += w + gap
+    _draw_mesh(boxes[0], poly_cls, *rest, faces, status_face_colors(faces, *status), extents[0])
+    boxes[0].set_title("matched blue, inpainted white,\nfallback orange", fontsize=8)
     norm = colors.Normalize(0.0, STRETCH_VMAX)
     cmap = colormaps["magma_r"]
-    for k, (label, posed, values) in enumerate(panels):
-        ax = fig.add_subplot(1, 1 + len(panels), k + 2)
+    for box, (label, _, values), (xy, depth), extent in zip(boxes[1:], panels, posed, extents[1:]):
         rgba = cmap(norm(np.nan_to_num(values, nan=STRETCH_VMAX, posinf=STRETCH_VMAX)))
-        _draw_mesh(ax, poly_cls, posed, faces, rgba, axes)
-        ax.set_title(label, fontsize=9)
-    fig.colorbar(cm.ScalarMappable(norm=norm, cmap=cmap), ax=fig.axes[1:] or fig.axes,
-                 label="stretch |log(l / l0)|", shrink=0.7)
-    fig.suptitle(title, fontsize=10)
+        _draw_mesh(box, poly_cls, xy, depth, faces, rgba, extent)
+        box.set_title(label, fontsize=9)
+    if panels:
+        bar_axes = fig.add_axes([x / fig_w, (bottom + 0.15 * height) / fig_h, 0.15 / fig_w,
+                                 0.7 * height / fig_h])
+        fig.colorbar(cm.ScalarMappable(norm=norm, cmap=cmap), cax=bar_axes,
+                     label="stretch |log(l / l0)|")
+    fig.suptitle(title, fontsize=10, y=1.0 - 0.12 / fig_h, va="top")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)
@@ -194,7 +233,8 @@ def transfer_picture(path, title, points, faces, status, closest_weights, our_we
     poses : sequence of Pose
         Non-empty.
     axes : tuple of three (3,) arrays, optional
-        The body's ``(left, up, front)``.
+        The body's ``(left, up, front)`` (:func:`.body_axes.view_frame`); default
+        +X, +Y, +Z.
 
     Returns
     -------
@@ -202,15 +242,21 @@ def transfer_picture(path, title, points, faces, status, closest_weights, our_we
     """
     from .metrics import lbs
 
+    axes = axes or ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
     methods = (("closest point", closest_weights), ("ours", our_weights))
     results = [stretch(points, faces, W, poses) for _, W in methods]
     k = worst_pose(results)
-    panels = [(f"{label} — {poses[k].name}", lbs(points, W, poses[k].skinning_transforms),
-               face_stretch(s, k)) for (label, W), s in zip(methods, results)]
-    return garment_picture(path, title, points, faces, status, panels, axes)
+    posed = [lbs(points, W, poses[k].skinning_transforms) for _, W in methods]
+    values = [face_stretch(s, k) for s in results]
+    degrees, name = stretch_view(points, posed[0], faces, np.fmax(values[0], values[1]), axes)
+    seen = "" if degrees == 0.0 else f", from the {name}"
+    panels = [(f"{label}\n{poses[k].name}{seen}", P, v)
+              for (label, _), P, v in zip(methods, posed, values)]
+    return garment_picture(path, title, points, faces, status, panels, axes,
+                           view=view_axes(axes, degrees))
 
 
 __all__ = [
-    "face_stretch", "garment_picture", "project", "status_face_colors", "transfer_picture",
+    "face_stretch", "garment_picture", "panel_widths", "status_face_colors", "transfer_picture",
     "worst_pose",
 ]

@@ -192,21 +192,24 @@ def picture_name(path, selection=()):
 def picture_hook(report_dir, *, skeleton, body, garment, result, selection=()):
     """PNG of one garment's transfer in ``report_dir``; skipped (logged) without matplotlib.
 
+    Seen from the front, upright in the stage's up axis (``skeleton.up``).
     ``selection``: the garment's variants (report form), in the file name and title.
     """
     try:
-        from ..quality import baselines, pictures, poses
-        test_poses = poses.test_poses(skeleton.joints, skeleton.parents, skeleton.bind_transforms)
+        from ..quality import baselines, body_axes, pictures, poses, skeleton_roles
+        test_poses = poses.test_poses(skeleton.joints, skeleton.parents, skeleton.bind_transforms,
+                                      skeleton.up)
         if not test_poses:
             return None
         closest = baselines.closest_point_weights(garment.points, body.points, body.triangles,
                                                   body.weights)
+        roles = skeleton_roles.find_roles(skeleton.joints, skeleton.parents)
+        frame = body_axes.view_frame(skeleton.bind_transforms[:, 3, :3], roles, skeleton.up)
         title = f"{garment.path} {selection_label(selection)}".strip()
         return pictures.transfer_picture(
             os.path.join(os.fspath(report_dir), picture_name(garment.path, selection)), title,
-            garment.points,
-            garment.triangles, (result.matched, result.inpainted, result.fallback), closest,
-            result.weights_csr, test_poses)
+            garment.points, garment.triangles, (result.matched, result.inpainted, result.fallback),
+            closest, result.weights_csr, test_poses, (frame.left, frame.up, frame.front))
     except ImportError as exc:
         log.warning("no pictures in the report directory: %s", exc)
     return None

@@ -31,7 +31,8 @@ class SkeletonInfo:
     """A Skeleton at bind time (row-vector matrices, float64).
 
     ``bind_transforms`` (J,4,4) skeleton space; ``rest_local`` (J,4,4) joint
-    local; ``parents`` (J,) int with -1 for roots; ``skel_to_world`` (4,4).
+    local; ``parents`` (J,) int with -1 for roots; ``skel_to_world`` (4,4);
+    ``up`` (3,) the stage's up axis in skeleton space (unit).
     """
 
     path: str
@@ -40,6 +41,7 @@ class SkeletonInfo:
     bind_transforms: np.ndarray
     rest_local: np.ndarray
     skel_to_world: np.ndarray
+    up: np.ndarray = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -151,14 +153,24 @@ def read_skeleton(stage, skeleton_path):
                 f"restTransforms has {len(rest)} matrices for {len(joints)} joints; "
                 "deriving rest from bind")))
         rest = UsdSkel.ComputeJointLocalTransforms(topology, bind)
+    skel_to_world = _matrix(skel.ComputeLocalToWorldTransform(t))
     return SkeletonInfo(
         path=str(prim.GetPath()),
         joints=joints,
         parents=np.array(topology.GetParentIndices(), dtype=np.int64),
         bind_transforms=_matrices(bind, len(joints)),
         rest_local=_matrices(rest, len(joints)),
-        skel_to_world=_matrix(skel.ComputeLocalToWorldTransform(t)),
+        skel_to_world=skel_to_world,
+        up=_stage_up(stage, skel_to_world),
     )
+
+
+def _stage_up(stage, skel_to_world):
+    """The stage's up axis as a unit skeleton-space direction (row vectors: d_world = d · S)."""
+    world = np.eye(3)[2 if UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z else 1]
+    local = world @ np.linalg.pinv(skel_to_world[:3, :3])
+    norm = np.linalg.norm(local)
+    return local / norm if norm > 1e-12 else world
 
 
 # ---------------------------------------------------------------------------
