@@ -5,6 +5,8 @@ referenced asset with its own set, a set nested in a variant, a payload with a s
 """
 
 import json
+import shutil
+import subprocess
 
 import numpy as np
 import pytest
@@ -280,3 +282,18 @@ def test_a_body_variant_set_is_left_at_its_selection(tmp_path):
     report = transfer_stage(str(tmp_path / "char.usda"), tmp_path / "out.usda")
     assert report.selections == [[]]
     assert [(g.status, g.variants) for g in report.garments] == [("bound", [])]
+
+
+@pytest.mark.skipif(shutil.which("usdskintransfer") is None,
+                    reason="usdskintransfer script not installed (pip install -e .)")
+def test_installed_command_binds_every_variant(wardrobe, tmp_path):
+    out = tmp_path / "out.usda"
+    run = subprocess.run(["usdskintransfer", wardrobe.root_layer, "-o", str(out)],
+                         capture_output=True, text=True, check=False)
+    assert run.returncode == 0, run.stderr
+    assert f"bound    <{TOP}> {{outfit=formal}}: " in run.stderr
+    assert f"bound    <{SCARF}> {{outfit=formal, length=long}}: " in run.stderr
+    assert invalid_pairs(wardrobe, str(out)) == []
+    run = subprocess.run(["usdskintransfer", wardrobe.root_layer, "--max-combinations", "2"],
+                         capture_output=True, text=True, check=False)
+    assert run.returncode == 1 and "more than 2 combinations" in run.stderr

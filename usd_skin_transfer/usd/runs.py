@@ -68,7 +68,9 @@ def labelled(exc, label):
         text = f"{head}> {label}: {rest}"
     else:
         text = f"{text} (under {label})"
-    return type(exc)(text)
+    named = type(exc)(text)
+    named.__cause__ = exc
+    return named
 
 
 def _held(stage):
