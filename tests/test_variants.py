@@ -297,3 +297,11 @@ def test_installed_command_binds_every_variant(wardrobe, tmp_path):
     run = subprocess.run(["usdskintransfer", wardrobe.root_layer, "--max-combinations", "2"],
                          capture_output=True, text=True, check=False)
     assert run.returncode == 1 and "more than 2 combinations" in run.stderr
+
+
+def test_pictures_are_named_by_their_selection(wardrobe, tmp_path):
+    pytest.importorskip("matplotlib")
+    report_dir = tmp_path / "pictures"
+    transfer_stage(wardrobe.root_layer, tmp_path / "out.usda", garments=[TOP], report_dir=report_dir)
+    assert sorted(p.name for p in report_dir.glob("*.png")) == [
+        "Character_Outfit_Top.outfit-casual.png", "Character_Outfit_Top.outfit-formal.png"]
