@@ -11,7 +11,6 @@ Nothing is written here.
 
 import dataclasses
 import hashlib
-import logging
 
 import numpy as np
 from pxr import Sdf, UsdGeom
@@ -21,8 +20,6 @@ from .jobs import compute_jobs
 from .meshdata import bind_time
 from ..errors import AuthoringError, DiscoveryError, SkinTransferError, prim_message
 from ..quality.report import selection_label
-
-log = logging.getLogger(__name__)
 
 
 @dataclasses.dataclass
