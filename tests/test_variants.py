@@ -305,3 +305,51 @@ def test_pictures_are_named_by_their_selection(wardrobe, tmp_path):
     transfer_stage(wardrobe.root_layer, tmp_path / "out.usda", garments=[TOP], report_dir=report_dir)
     assert sorted(p.name for p in report_dir.glob("*.png")) == [
         "Character_Outfit_Top.outfit-casual.png", "Character_Outfit_Top.outfit-formal.png"]
+
+
+def _asset_in_both_outfits(directory, formal_offset):
+    """``piece.usda`` referenced inside both outfits, the formal one moved by ``formal_offset``."""
+    variantbuild.write_piece_asset(directory / "piece.usda")
+    c = usdbuild.make_character(str(directory / "char.usda"), root="/Character", garments=())
+    stage = c.stage
+    outfit = stage.GetPrimAtPath("/Character").GetVariantSets().AddVariantSet("outfit")
+    for name in ("casual", "formal"):
+        outfit.AddVariant(name)
+        outfit.SetVariantSelection(name)
+        with outfit.GetVariantEditContext():
+            UsdGeom.Xform.Define(stage, "/Character/Outfit")
+            shirt = stage.DefinePrim("/Character/Outfit/Shirt")
+            shirt.GetReferences().AddReference("./piece.usda")
+            if name == "formal":
+                usdbuild.set_xform(shirt, formal_offset)
+    outfit.SetVariantSelection("casual")
+    stage.GetRootLayer().Save()
+    return c
+
+
+@pytest.mark.parametrize("moved", [False, True], ids=["same-place", "moved"])
+def test_one_asset_variant_used_by_two_outfits(tmp_path, moved):
+    c = _asset_in_both_outfits(tmp_path, (0, 0.02, 0) if moved else (0, 0, 0))
+    mesh = "/Character/Outfit/Shirt/Mesh"
+
+    def all_valid(stage_file):
+        stage = Usd.Stage.Open(str(stage_file))
+        for outfit in ("casual", "formal"):
+            for style in ("collar", "shirt"):
+                variants.apply_selection(stage, {("/Character", "outfit"): outfit,
+                                                 ("/Character/Outfit/Shirt", "style"): style})
+                if not verification.verify_garments(stage, {mesh: c.skeleton}).ok:
+                    return False
+        return True
+
+    report = transfer_stage(tmp_path / "char.usda", tmp_path / "out.usda")
+    assert len(report.garments) == 4            # 2 outfits x 2 styles, each inside its variants
+    assert all_valid(tmp_path / "out.usda")
+    if not moved:       # in place, the asset's variant holds one binding good for both uses
+        transfer_stage(tmp_path / "char.usda")
+        assert all_valid(tmp_path / "char.usda")
+        return
+    before = snapshot(tmp_path)
+    with pytest.raises(AuthoringError, match=r"goes to </Piece\{style=collar\}Mesh> in piece.usda.*-o"):
+        transfer_stage(tmp_path / "char.usda")
+    assert snapshot(tmp_path) == before

@@ -93,6 +93,11 @@ def _asset_with_set(path, top, set_name, default):
     stage.GetRootLayer().Export(os.fspath(path))
 
 
+def write_piece_asset(path):
+    """Write ``piece.usda`` alone: ``/Piece`` with the variantSet ``style`` {shirt, collar}."""
+    _asset_with_set(path, "/Piece", "style", "shirt")
+
+
 def _outfit_variant(stage, character, outfit):
     """Define the outfit's Top and Bottom (and, for formal, the coat set and scarf payload)."""
     layer = stage.GetRootLayer()

@@ -19,12 +19,13 @@ Combinations are composed in the stage's session layer, which is never saved.
 import logging
 import os
 
-from pxr import Usd
+import numpy as np
+from pxr import Sdf, Usd
 
 from .. import __version__
 from . import authoring, saving, verification
 from .combinations import MAX_COMBINATIONS, combinations
-from ..errors import AuthoringError, SkinTransferError
+from ..errors import AuthoringError, SkinTransferError, prim_message
 from .runs import compute_runs, labelled
 from ..quality.report import StageReport
 from .variants import Choice, apply_selection, in_place_target, overlay_target
@@ -136,10 +137,10 @@ def _write(stage, runs, overlay, output):
     """Author, check and verify under every combination, then save; returns the files replaced."""
     before = _dirty_layers(stage, runs)
     try:
-        layers_by_garment = {}
+        layers_by_garment, sites = {}, {}
         for run in runs:
             apply_selection(stage, run.selection)
-            layers_by_garment.update(_author_all(stage, run, overlay, output))
+            layers_by_garment.update(_author_all(stage, run, overlay, output, sites))
         jobs = [job for run in runs for job in run.jobs]
         for run in runs:
             apply_selection(stage, run.selection)
@@ -155,15 +156,21 @@ def _write(stage, runs, overlay, output):
         raise
 
 
-def _author_all(stage, run, overlay, output):
-    """Author ``run``'s jobs while it is composed: in the overlay inside their variants, or in place."""
+def _author_all(stage, run, overlay, output, sites):
+    """Author ``run``'s jobs while it is composed: in the overlay inside their variants, or in place.
+
+    ``sites`` maps (layer, spec path) -> (binding, selection) across runs: one asset
+    spec that two uses would need to bind differently is refused.
+    """
     authored = []
     for job in run.jobs:
         path = job.binding.path
+        prim = stage.GetPrimAtPath(path)
         if overlay is not None:
             target = overlay_target(overlay, path, run.chains[path])
         else:
-            target = in_place_target(stage.GetPrimAtPath(path))
+            target = in_place_target(prim) or authoring.defining_edit_target(prim)
+        _claim_site(sites, target, job.binding, run)
         authored.append(authoring.author_binding(stage, job.binding, target))
     problems = []
     for job, done in zip(run.jobs, authored):
@@ -174,6 +181,25 @@ def _author_all(stage, run, overlay, output):
         hint = "" if overlay is not None else "; write an overlay with -o instead"
         raise labelled(AuthoringError(problems[0] + hint), run.label)
     return {done.path: done.layers for done in authored}
+
+
+def _claim_site(sites, target, binding, run):
+    """Refuse a spec already holding another garment use's different binding."""
+    if target is None:
+        return
+    spec = target.MapToSpecPath(Sdf.Path(binding.path))
+    key = (target.GetLayer().identifier, str(spec))
+    if key not in sites:
+        sites[key] = (binding, run.label)
+        return
+    first, label = sites[key]
+    same = (first.indices.shape == binding.indices.shape and np.array_equal(first.indices, binding.indices)
+            and np.allclose(first.weights, binding.weights) and np.allclose(first.geom_bind, binding.geom_bind))
+    if not same:
+        raise labelled(AuthoringError(prim_message(binding.path, (
+            f"its binding goes to <{spec}> in {os.path.basename(key[0])}, which the garment "
+            f"<{first.path}> {label} also uses with another placement or body; one layer cannot "
+            "hold both: write an overlay with -o instead"))), run.label)
 
 
 def _verify(stage, run, jobs):
