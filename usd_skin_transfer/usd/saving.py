@@ -5,14 +5,19 @@
 every layer is exported to a hidden sibling temp file, keeping the file's mode
 and, for ``.usd``, its current encoding; only when every export succeeded are
 the temps moved over their files. On any failure the temps are removed and the
-files are left as they were.
+files are left as they were. While a thread replaces files it is in a save
+section (:func:`in_save_section`), which the batch runner's per-stage limits
+wait for before they stop that thread, so a stage is never cut off between
+two replaces.
 """
 
+import contextlib
 import filecmp
 import logging
 import os
 import stat
 import tempfile
+import threading
 
 from pxr import Ar, Sdf, Tf
 
@@ -22,6 +27,27 @@ log = logging.getLogger(__name__)
 
 #: Extensions an output layer may have.
 OUTPUT_EXTENSIONS = (".usda", ".usdc", ".usd")
+
+#: Held while a thread enters or leaves a save section, and by whoever checks for one.
+SAVE_SECTION_LOCK = threading.Lock()
+_saving_threads = set()
+
+
+@contextlib.contextmanager
+def _save_section():
+    """Mark the calling thread as replacing files until the block ends."""
+    with SAVE_SECTION_LOCK:
+        _saving_threads.add(threading.get_ident())
+    try:
+        yield
+    finally:
+        with SAVE_SECTION_LOCK:
+            _saving_threads.discard(threading.get_ident())
+
+
+def in_save_section(thread_id):
+    """Whether the thread ``thread_id`` is replacing files (hold ``SAVE_SECTION_LOCK`` to act on it)."""
+    return thread_id in _saving_threads
 
 
 # --------------------------------------------------------------------------- opening
@@ -197,10 +223,11 @@ def replace_layers(layers):
     """
     temps = []
     try:
-        for layer in layers:
-            temps.append(_export_temp(layer, layer.realPath))
-        for tmp, layer in zip(temps, layers):
-            os.replace(tmp, layer.realPath)
+        with _save_section():
+            for layer in layers:
+                temps.append(_export_temp(layer, layer.realPath))
+            for tmp, layer in zip(temps, layers):
+                os.replace(tmp, layer.realPath)
     except OSError as exc:
         raise SaveError(f"{exc.filename}: cannot be replaced ({exc.strerror})") from None
     finally:
@@ -243,14 +270,15 @@ def save_overlay(overlay, output):
     list of str
         ``[abspath(output)]``, or empty when the file already held the same bytes.
     """
-    tmp = _export_temp(overlay, output)
-    try:
-        if os.path.exists(output) and filecmp.cmp(tmp, output, shallow=False):
-            log.debug("%s unchanged", output)
-            return []
-        os.replace(tmp, output)
-    finally:
-        _remove([tmp])
+    with _save_section():
+        tmp = _export_temp(overlay, output)
+        try:
+            if os.path.exists(output) and filecmp.cmp(tmp, output, shallow=False):
+                log.debug("%s unchanged", output)
+                return []
+            os.replace(tmp, output)
+        finally:
+            _remove([tmp])
     return [os.path.abspath(output)]
 
 
