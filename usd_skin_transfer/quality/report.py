@@ -24,7 +24,7 @@ class GarmentReport:
     path : str
         Garment prim path.
     status : str
-        One of ``STATUSES``.
+        One of ``STATUSES`` (``pending`` in a plan, for a garment that would be computed).
     layer : str or None
         Layer the binding was (or would be) written to.
     skeleton : str or None
@@ -58,6 +58,14 @@ class GarmentReport:
         The variant selections the garment is defined in, outermost first
         (``prim``, ``set``, ``variant``); empty outside variant sets. Its binding
         lives inside them; :func:`selection_label` names them.
+    digest : str
+        Digest of the inputs its binding was computed from (see ``usd.provenance``).
+    freshness : str
+        For a garment we compute or skip on a rerun: ``new`` (not bound before),
+        ``stale`` (bound by us from other inputs), ``up-to-date``, ``forced``,
+        ``foreign`` (bound by another tool) or ``overwrite``; empty otherwise.
+    picture : str or None
+        File name of its picture in the report directory.
     """
 
     path: str
@@ -81,6 +89,9 @@ class GarmentReport:
     quality: object = None
     verification: list = dataclasses.field(default_factory=list)
     variants: list = dataclasses.field(default_factory=list)
+    digest: str = ""
+    freshness: str = ""
+    picture: object = None
 
     def to_dict(self):
         """JSON-ready dict (numpy scalars converted)."""
@@ -190,9 +201,10 @@ def summary_line(garment):
         # "total" already holds the stages; summing it with them counted the time twice.
         seconds = garment.timings.get("total", sum(garment.timings.values()))
         layered = f" ({garment.inner_layer} as inner layers)" if garment.inner_layer else ""
+        why = f" ({garment.reason})" if garment.reason else ""
         return (f"{head}: {garment.points} points, {garment.matched} matched{layered}, "
                 f"{garment.inpainted} inpainted, {garment.fallback} fallback, "
-                f"K={garment.influences}, {seconds:.2f}s")
+                f"K={garment.influences}, {seconds:.2f}s{why}")
     return f"{head}: {garment.reason}" if garment.reason else head
 
 

@@ -14,6 +14,10 @@ Order of work, so a failure anywhere leaves every file as it was:
    in-memory edits are discarded.
 
 Combinations are composed in the stage's session layer, which is never saved.
+
+Garments we bound before are recomputed only when their inputs changed (see
+:mod:`.provenance`); with ``-o`` the previous overlay is carried over first
+(:mod:`.resume`). :func:`pending` tells, without computing, what would be.
 """
 
 import logging
@@ -23,7 +27,7 @@ import numpy as np
 from pxr import Sdf, Usd
 
 from .. import __version__
-from . import authoring, saving, verification
+from . import authoring, resume, saving, verification
 from .combinations import MAX_COMBINATIONS, combinations
 from ..errors import AuthoringError, SkinTransferError, prim_message
 from .runs import compute_runs, labelled
@@ -39,7 +43,7 @@ ON_EXISTING = ("skip", "overwrite", "error")
 def transfer_stage(stage, output=None, *, settings=None, garments=None, bodies=None,
                    on_existing="skip", dry_run=False, report=None, report_dir=None,
                    quality=False, truth=None, cli_overrides=None, variants="all",
-                   max_combinations=MAX_COMBINATIONS):
+                   max_combinations=MAX_COMBINATIONS, force=False):
     """Bind every garment of ``stage`` to its body's skeleton.
 
     Parameters
@@ -74,6 +78,8 @@ def transfer_stage(stage, output=None, *, settings=None, garments=None, bodies=N
         under the stage's own selection (still authored inside its variants).
     max_combinations : int
         More combinations than this is an error (nothing is computed).
+    force : bool
+        Recompute garments we bound even when their digest says they are up to date.
 
     Returns
     -------
@@ -92,16 +98,17 @@ def transfer_stage(stage, output=None, *, settings=None, garments=None, bodies=N
                          version=__version__)
     if output:
         saving.check_output(stage_path, output)
-    usd_stage, overlay = _open(stage_path, output)
+    usd_stage, overlay, carried = _open(stage_path, output)
     options = {"base": settings or DEFAULT_SETTINGS, "overrides": dict(cli_overrides or {}),
                "on_existing": on_existing, "quality": quality, "report_dir": report_dir,
-               "truth": truth}
+               "truth": truth, "force": force}
     try:
         selections = combinations(usd_stage, variants, max_combinations)
         result.selections = [[Choice(p, s, v).to_dict() for (p, s), v in sel.items()]
                              for sel in selections]
         runs = compute_runs(usd_stage, selections, result, options, garments=garments, bodies=bodies)
-        if not dry_run:
+        unchanged = overlay is not None and carried and carried.metadata_same
+        if not dry_run and not (unchanged and not any(run.jobs for run in runs)):
             result.written = _write(usd_stage, runs, overlay, output)
     except SkinTransferError as exc:
         _mark_unwritten(result, exc)
@@ -121,13 +128,62 @@ def _mark_unwritten(result, exc):
             garment.status, garment.reason = "failed", f"not written: {exc}"
 
 
+def pending(stage, output=None, *, settings=None, garments=None, bodies=None, on_existing="skip",
+            cli_overrides=None, variants="all", max_combinations=MAX_COMBINATIONS, force=False,
+            report_dir=None):
+    """What :func:`transfer_stage` with these arguments would compute or write, computing nothing.
+
+    ``report_dir``: where an earlier run drew pictures (up-to-date garments keep theirs).
+
+    Returns
+    -------
+    report : StageReport
+        Garments left alone or up to date as :func:`transfer_stage` reports them;
+        those it would compute have status ``pending``.
+    work : list of (str, str)
+        (garment path, why: ``new``, ``stale``, ``forced``, ``overwrite``), plus
+        ``(output, "overlay")`` when the overlay file would be (re)written;
+        empty when the stage is up to date.
+
+    Raises
+    ------
+    SkinTransferError
+        What :func:`transfer_stage` would raise before computing; ``exc.report``
+        holds the report.
+    """
+    stage_path = os.fspath(stage)
+    output = os.fspath(output) if output is not None else None
+    result = StageReport(stage_path, output, "overlay" if output else "in-place", version=__version__)
+    options = {"base": settings or DEFAULT_SETTINGS, "overrides": dict(cli_overrides or {}),
+               "on_existing": on_existing, "quality": False, "report_dir": report_dir, "truth": None,
+               "force": force, "plan_only": True}
+    usd_stage = None
+    try:
+        if output:
+            saving.check_output(stage_path, output)
+        usd_stage, overlay, carried = _open(stage_path, output)
+        selections = combinations(usd_stage, variants, max_combinations)
+        compute_runs(usd_stage, selections, result, options, garments=garments, bodies=bodies)
+    except SkinTransferError as exc:
+        exc.report = result
+        raise
+    finally:
+        if usd_stage is not None:
+            apply_selection(usd_stage, {})
+    work = [(g.path, g.freshness) for g in result.garments if g.status == "pending"]
+    if overlay is not None and not (carried and carried.metadata_same):
+        work.append((output, "overlay"))
+    return result, work
+
+
 def _open(stage_path, output):
-    """(stage, overlay layer or None)."""
+    """(stage, overlay layer or None, what the overlay carried over from its file or None)."""
     layer = saving.open_layer(stage_path)
     if not output:
-        return Usd.Stage.Open(layer, Usd.Stage.LoadAll), None
+        return Usd.Stage.Open(layer, Usd.Stage.LoadAll), None, None
     overlay = authoring.create_overlay(stage_path, output)
-    return Usd.Stage.Open(overlay, Usd.Stage.LoadAll), overlay
+    carried = resume.carry_over(overlay, output)
+    return Usd.Stage.Open(overlay, Usd.Stage.LoadAll), overlay, carried
 
 
 # --------------------------------------------------------------------------- write
