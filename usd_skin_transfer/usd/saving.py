@@ -36,9 +36,10 @@ _saving_threads = set()
 @contextlib.contextmanager
 def _save_section():
     """Mark the calling thread as replacing files until the block ends."""
-    with SAVE_SECTION_LOCK:
-        _saving_threads.add(threading.get_ident())
     try:
+        # Inside the try: an interruption right after the add must still remove it.
+        with SAVE_SECTION_LOCK:
+            _saving_threads.add(threading.get_ident())
         yield
     finally:
         with SAVE_SECTION_LOCK:
