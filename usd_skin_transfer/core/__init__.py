@@ -7,10 +7,28 @@ with no match), ``laplacian``, ``cholesky``, ``inpainting``,
 ``neighbourhood``, ``layers`` (inner layers of garments with thickness),
 ``smoothing``, ``influences``, ``results`` and ``transfer`` (the front door).
 The compiled loops and the CHOLMOD binding live in :mod:`.native`.
+
+The public names load on first access, so a module that only needs
+``geometry`` (reading a stage, checking digests) does not pay for libigl.
 """
 
-from .matching import BodySurface
-from .results import TransferResult
-from .transfer import transfer_weights
+import importlib
+
+#: Public names and the module that is their home.
+_LAZY = {
+    "BodySurface": "usd_skin_transfer.core.matching",
+    "TransferResult": "usd_skin_transfer.core.results",
+    "transfer_weights": "usd_skin_transfer.core.transfer",
+}
 
 __all__ = ["BodySurface", "TransferResult", "transfer_weights"]
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))

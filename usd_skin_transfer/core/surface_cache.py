@@ -18,8 +18,6 @@ import threading
 
 import numpy as np
 
-from .matching import BodySurface
-
 #: Bytes of the content hash (128 bits, 32 hex digits).
 _KEY_SIZE = 16
 
@@ -103,6 +101,8 @@ class SurfaceCache:
         -------
         BodySurface
         """
+        from .matching import BodySurface  # libigl only once a surface is built
+
         if self.max_entries <= 0:
             return BodySurface(points, triangles, weights)
         key = key or surface_key(points, triangles, weights)

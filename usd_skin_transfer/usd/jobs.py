@@ -21,7 +21,6 @@ from . import authoring, meshdata, provenance, schema, variants
 from ..errors import AuthoringError, SkinTransferError, prim_message
 from ..core.surface_cache import SURFACES, surface_key
 from ..quality.report import GarmentReport, selection_label
-from ..core.transfer import transfer_weights
 
 log = logging.getLogger(__name__)
 
@@ -215,6 +214,9 @@ def _garment(stage, plan, garment, skeleton, surfaces, options, selection):
 
 def _transfer(path, arrays, surface, settings, mask):
     """``transfer_weights`` on one garment; errors are re-raised naming the prim."""
+    # Imported here: deciding what is up to date needs no solver.
+    from ..core.transfer import transfer_weights
+
     try:
         return transfer_weights(None, None, None, arrays.points, arrays.triangles, settings,
                                 body=surface, inpaint_mask=mask)
