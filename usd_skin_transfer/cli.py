@@ -1,20 +1,23 @@
-"""``usdskintransfer``: command-line front door over :func:`transfer_stage`.
+"""``usdskintransfer``: command-line front door over :func:`transfer_stage` and ``run_batch``.
 
-Exit status: 0 when every garment is bound or left alone on purpose, 1 on an
-error (one ``usdskintransfer: error: ...`` line on stderr), 2 on a usage error.
+``usdskintransfer STAGE ...`` binds one stage; ``usdskintransfer batch PATH...``
+runs many on Dask; ``usdskintransfer apply-api STAGE PRIM...`` authors settings.
+A subcommand is recognised only as the first argument.
+
+Exit status: 0 when every garment is bound or left alone on purpose (every
+stage done or up to date), 1 on an error (one ``usdskintransfer: error: ...``
+line on stderr), 2 on a usage error.
 """
 
 import argparse
-import contextlib
 import logging
 import sys
-
-from pxr import UsdUtils
 
 from . import __version__
 from .errors import SettingsError, SkinTransferError
 from .settings import DEFAULT_SETTINGS, ISLAND_POLICIES, PRUNE_MODES, SOLVERS
 from .usd.combinations import MAX_COMBINATIONS, SCOPES
+from .usd.diagnostics import usd_diagnostics_logged
 
 PROG = "usdskintransfer"
 log = logging.getLogger(__name__)
@@ -47,26 +50,23 @@ _SETTING_FLAGS = (
 )
 
 
+#: Subcommands, each recognised only as the first argument.
+SUBCOMMANDS = ("batch", "apply-api")
+
+
 def _transfer_parser():
     parser = argparse.ArgumentParser(
         prog=PROG, description="Bind garments to their body's UsdSkel skeleton with weights "
-        "transferred from the body. Subcommand: 'apply-api STAGE PRIM...'.")
+        "transferred from the body. Subcommands: 'batch PATH...' (many stages on Dask), "
+        "'apply-api STAGE PRIM...'.")
     parser.add_argument("stage", help="stage file (.usda/.usdc/.usd/.usdz)")
     parser.add_argument("-o", "--output", metavar="OUT",
                         help="write an overlay layer sublayering STAGE instead of editing in place")
     parser.add_argument("--dry-run", action="store_true", help="compute and report, write nothing")
     parser.add_argument("--garment", action="append", metavar="PATH", help="only this garment (repeatable)")
     parser.add_argument("--body", action="append", metavar="PATH", help="only this body mesh (repeatable)")
-    parser.add_argument("--on-existing", choices=("skip", "overwrite", "error"), default="skip",
-                        help="garments already bound: skip (default), overwrite, or fail")
-    parser.add_argument("--overwrite", dest="on_existing", action="store_const", const="overwrite",
-                        help="alias for --on-existing overwrite")
-    parser.add_argument("--variants", choices=SCOPES, default="all",
-                        help="variant sets holding garments: bind every combination (all, the "
-                             "default) or only the stage's own selection (selected)")
-    parser.add_argument("--max-combinations", type=_positive_int, default=MAX_COMBINATIONS,
-                        metavar="N", help="fail when the variant sets holding garments make more "
-                                          f"combinations than this (default {MAX_COMBINATIONS})")
+    _existing_flags(parser)
+    _variant_flags(parser)
     parser.add_argument("--report", metavar="FILE", help="write a JSON report")
     parser.add_argument("--report-dir", metavar="DIR", help="write report.json (and pictures) here")
     parser.add_argument("--quality", action="store_true", help="compute quality metrics into the report")
@@ -74,9 +74,65 @@ def _transfer_parser():
                         help="reference weights (joints + one array per prim path): adds the error "
                              "against them to the quality figures")
     _common_flags(parser)
+    _setting_flags(parser)
+    return parser
+
+
+def _existing_flags(parser):
+    parser.add_argument("--on-existing", choices=("skip", "overwrite", "error"), default="skip",
+                        help="garments already bound by another tool: skip (default), overwrite, or "
+                             "fail; ours are recomputed only when stale")
+    parser.add_argument("--overwrite", dest="on_existing", action="store_const", const="overwrite",
+                        help="alias for --on-existing overwrite")
+    parser.add_argument("--force", action="store_true",
+                        help="recompute garments we bound even when their inputs are unchanged")
+
+
+def _variant_flags(parser):
+    parser.add_argument("--variants", choices=SCOPES, default="all",
+                        help="variant sets holding garments: bind every combination (all, the "
+                             "default) or only the stage's own selection (selected)")
+    parser.add_argument("--max-combinations", type=_positive_int, default=MAX_COMBINATIONS,
+                        metavar="N", help="fail when the variant sets holding garments make more "
+                                          f"combinations than this (default {MAX_COMBINATIONS})")
+
+
+def _setting_flags(parser):
     settings = parser.add_argument_group("transfer settings (override defaults, below schema values)")
     for flag, field, kwargs in _SETTING_FLAGS:
         settings.add_argument(flag, dest=field, default=None, **kwargs)
+
+
+def _batch_parser():
+    parser = argparse.ArgumentParser(
+        prog=f"{PROG} batch", description="Bind the garments of many stages on Dask, each stage "
+        "all or nothing; stages whose bindings are up to date are left alone.")
+    parser.add_argument("paths", nargs="+", metavar="PATH",
+                        help="stage file, or a directory: its root layers, recursively")
+    parser.add_argument("--output-dir", metavar="DIR",
+                        help="one overlay per stage here, under its path relative to the inputs' "
+                             "common folder (default: edit each stage in place)")
+    engine = parser.add_mutually_exclusive_group()
+    engine.add_argument("--workers", type=int, metavar="N",
+                        help="worker processes of the embedded Dask cluster (default: the cores)")
+    engine.add_argument("--scheduler", metavar="ADDRESS",
+                        help="submit to an existing Dask scheduler, e.g. tcp://host:8786")
+    parser.add_argument("--report", metavar="FILE", help="write the batch's JSON report")
+    parser.add_argument("--report-dir", metavar="DIR",
+                        help="write index.html (the review page), report.json and pictures here")
+    parser.add_argument("--quality", action="store_true", help="compute quality metrics into the report")
+    parser.add_argument("--dry-run", action="store_true", help="compute and report, write nothing")
+    _existing_flags(parser)
+    parser.add_argument("--time-limit", type=float, default=3600.0, metavar="SECONDS",
+                        help="per-stage wall time; a stage over it is stopped and reported failed "
+                             "(default 3600, 0: none)")
+    parser.add_argument("--memory-limit", default="auto", metavar="SIZE",
+                        help="per-stage resident memory of its worker, e.g. 8GiB (default: 90%% of "
+                             "the worker's share of the machine; 0: none)")
+    parser.add_argument("--retries", type=int, default=2, metavar="N",
+                        help="runs after the first of a stage whose worker died (embedded cluster)")
+    _common_flags(parser)
+    _setting_flags(parser)
     return parser
 
 
@@ -157,7 +213,7 @@ class _ProgressHandler(logging.Handler):
         self.stream.flush()
 
 
-def _configure_logging(args):
+def _configure_logging(args, per_garment=True):
     level = logging.DEBUG if args.debug else logging.ERROR if args.quiet else logging.WARNING
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(logging.Formatter(f"{PROG}: %(levelname)s: %(message)s"))
@@ -169,7 +225,7 @@ def _configure_logging(args):
     handler.setLevel(level)
     package.propagate = False
     progress = None
-    if not args.quiet and not args.debug and sys.stderr.isatty():
+    if per_garment and not args.quiet and not args.debug and sys.stderr.isatty():
         progress = _ProgressHandler(sys.stderr)
         package.addHandler(progress)
     return progress
@@ -192,7 +248,8 @@ def _run_transfer(args, overrides, progress):
                                 on_existing=args.on_existing, dry_run=args.dry_run,
                                 report=args.report, report_dir=args.report_dir,
                                 quality=args.quality, truth=args.truth, cli_overrides=overrides,
-                                variants=args.variants, max_combinations=args.max_combinations)
+                                variants=args.variants, max_combinations=args.max_combinations,
+                                force=args.force)
     except SkinTransferError as exc:
         # One line on failure; per-garment details are in the JSON report.
         if progress is not None:
@@ -226,38 +283,43 @@ def _run_apply_api(args, values):
     return 0
 
 
-@contextlib.contextmanager
-def _usd_diagnostics_logged():
-    """Route USD's own warnings to our log (shown with --debug) instead of raw stderr.
+def _parse(argv):
+    """(command, args, extra): the subcommand ('' for one stage), its arguments, its values."""
+    command = argv[0] if argv and argv[0] in SUBCOMMANDS else ""
+    parser = {"batch": _batch_parser, "apply-api": _apply_api_parser}.get(command, _transfer_parser)()
+    args = parser.parse_args(argv[1:] if command else argv)
+    if command == "apply-api":
+        return command, args, _values(parser, args.set)
+    if command == "batch":
+        from .batch.command import batch_limits
 
-    Our errors already name the prim and the problem; USD's C++ warnings about the
-    same input would otherwise print, twice, around that one line.
-    """
-    delegate = UsdUtils.CoalescingDiagnosticDelegate()
-    try:
-        yield
-    finally:
-        usd_log = logging.getLogger(f"{__package__}.usd")
-        for diagnostic in delegate.TakeUncoalescedDiagnostics():
-            usd_log.info("USD: %s", diagnostic.commentary)
+        try:
+            args.limits = batch_limits(args.time_limit, args.memory_limit, args.workers,
+                                       args.scheduler)
+        except ValueError as exc:
+            parser.error(str(exc))
+    return command, args, _overrides(parser, args)
 
 
 def main(argv=None):
     """Run the command line; returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    apply_api = bool(argv) and argv[0] == "apply-api"
-    parser = _apply_api_parser() if apply_api else _transfer_parser()
     try:
-        args = parser.parse_args(argv[1:] if apply_api else argv)
-        extra = _values(parser, args.set) if apply_api else _overrides(parser, args)
+        command, args, extra = _parse(argv)
     except SystemExit as exc:  # argparse: usage error (2) or --help/--version (0)
         return exc.code if isinstance(exc.code, int) else 2
     package = logging.getLogger(__package__)
     saved = (list(package.handlers), package.level, package.propagate)
-    progress = _configure_logging(args)
+    progress = _configure_logging(args, per_garment=command == "")
     try:
-        with _usd_diagnostics_logged():
-            return _run_apply_api(args, extra) if apply_api else _run_transfer(args, extra, progress)
+        if command == "batch":
+            from .batch.command import run_command
+
+            return run_command(args, extra, PROG)
+        with usd_diagnostics_logged():
+            if command == "apply-api":
+                return _run_apply_api(args, extra)
+            return _run_transfer(args, extra, progress)
     except Exception as exc:  # noqa: BLE001 - the CLI promises one line, not a traceback
         if args.debug:
             raise

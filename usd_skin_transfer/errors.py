@@ -42,6 +42,10 @@ class SaveError(SkinTransferError):
     """A layer or the output file cannot be written; nothing was changed."""
 
 
+class BatchError(SkinTransferError):
+    """The batch's cluster cannot be started or reached, or its workers cannot run stages."""
+
+
 def prim_message(path, what):
     """Format ``what`` about the prim at ``path`` the way every message does.
 

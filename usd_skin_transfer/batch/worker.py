@@ -1,0 +1,152 @@
+"""What runs on a batch worker: its one-time set-up, and one stage per task.
+
+:class:`WorkerSetup` is registered with the cluster, so every worker (started
+now, later, or again after a crash) imports the pipeline once, turns on the
+process-wide body-surface cache, and collects its log records per task instead
+of printing them. Numba is loaded by the first stage that needs it and stays
+loaded for the worker's life, as does every body surface the cache keeps.
+
+:func:`run_stage` is the task: one stage through ``transfer_stage``, under the
+stage's time and memory limits, every failure turned into a failed
+:class:`~.outcomes.StageOutcome` (a worker that dies is Dask's to retry).
+"""
+
+import dataclasses
+import logging
+import threading
+import time
+
+from distributed import WorkerPlugin, get_worker
+
+from ..core.surface_cache import SURFACES
+from ..errors import SkinTransferError
+from .limits import StageLimitExceeded, limited
+from . import outcomes
+
+#: Scheduler event topic: a stage over a limit, in case its worker is ended for it.
+LIMIT_TOPIC = "usd-skin-transfer-limits"
+#: Body surfaces a worker keeps.
+SURFACES_PER_WORKER = 8
+
+_PACKAGE = "usd_skin_transfer"
+_captured = threading.local()
+
+
+class _TaskLog(logging.Handler):
+    """Keeps the records of the task running in this thread (see :func:`_capturing`)."""
+
+    def emit(self, record):
+        records = getattr(_captured, "records", None)
+        if records is None or hasattr(record, "progress") or hasattr(record, "stage"):
+            return
+        if record.levelno >= getattr(_captured, "level", logging.WARNING):
+            records.append((record.levelno, f"{record.name}: {record.getMessage()}"))
+
+
+class WorkerSetup(WorkerPlugin):
+    """Per-worker set-up for batch stages (a Dask worker plugin).
+
+    Parameters
+    ----------
+    version : str
+        The client's ``usd_skin_transfer.__version__``; a worker with another
+        version refuses to run stages (its digests would differ).
+    """
+
+    name = "usd-skin-transfer"
+
+    def __init__(self, version):
+        self.version = version
+
+    def setup(self, worker):
+        from .. import __version__
+
+        if __version__ != self.version:
+            raise RuntimeError(f"worker {worker.address} has usd_skin_transfer {__version__}, "
+                               f"the client {self.version}")
+        # USD, the schema and the numeric core once per process, before the first stage.
+        import usd_skin_transfer.usd.pipeline  # noqa: F401
+
+        SURFACES.resize(SURFACES_PER_WORKER)
+        package = logging.getLogger(_PACKAGE)
+        package.handlers[:] = [_TaskLog(logging.DEBUG)]
+        package.setLevel(logging.DEBUG)
+        package.propagate = False
+        if worker.state.nthreads > 1:
+            logging.getLogger(__name__).warning(
+                "worker %s runs %d threads; per-stage limits measure the whole process, "
+                "run workers with one thread each", worker.address, worker.state.nthreads)
+
+
+def _where():
+    try:
+        return get_worker().address
+    except ValueError:  # run in-process (tests)
+        return "local"
+
+
+def _announce(spec):
+    """Tell the scheduler a stage hit a limit, in case its worker is ended for it."""
+    def announce(reason):
+        try:
+            get_worker().log_event(LIMIT_TOPIC, {"stage": spec.given, "reason": reason})
+        except ValueError:
+            pass
+    return announce
+
+
+def _resolved(limits):
+    """``limits`` with an ``auto`` memory limit made 90 % of this worker's own limit (or none)."""
+    if limits.memory != "auto":
+        return limits
+    try:
+        own = get_worker().memory_manager.memory_limit
+    except ValueError:  # run in-process (tests)
+        own = None
+    return dataclasses.replace(limits, memory=int(own * 0.9) if own else None)
+
+
+def _transfer(spec, options):
+    """(StageReport or None, error or None) of one stage; raises only on a limit."""
+    from ..usd.diagnostics import usd_diagnostics_logged
+    from ..usd.pipeline import transfer_stage
+
+    try:
+        with usd_diagnostics_logged():
+            report = transfer_stage(spec.path, spec.output, settings=options.settings,
+                                    on_existing=options.on_existing, dry_run=options.dry_run,
+                                    report_dir=spec.report_dir, quality=options.quality,
+                                    cli_overrides=options.overrides, force=options.force)
+        return report, None
+    except SkinTransferError as exc:
+        return getattr(exc, "report", None), str(exc)
+
+
+def run_stage(spec, options):
+    """One stage of the batch (the Dask task).
+
+    Parameters
+    ----------
+    spec : StageSpec
+    options : StageOptions
+
+    Returns
+    -------
+    StageOutcome
+    """
+    start = time.perf_counter()
+    _captured.records, _captured.level = [], logging.DEBUG if options.debug else logging.WARNING
+    report = error = None
+    exceeded = lambda: None  # noqa: E731 - replaced by the watchdog's own
+    try:
+        with limited(_resolved(options.limits), _announce(spec)) as exceeded:
+            try:
+                report, error = _transfer(spec, options)
+            except Exception as exc:  # noqa: BLE001 - one stage's bug must not end the batch
+                logging.getLogger(__name__).debug("internal error", exc_info=True)
+                error = f"{spec.given}: internal error: {type(exc).__name__}: {exc}"
+    except StageLimitExceeded:
+        report, error = None, f"{spec.given}: {exceeded() or 'exceeded a limit'}; stopped"
+    finally:
+        logs, _captured.records = _captured.records, None
+    return outcomes.outcome(spec, report, time.perf_counter() - start, _where(), error, logs)
