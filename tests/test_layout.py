@@ -15,9 +15,11 @@ MAY_IMPORT = {
     "core": {"errors", "settings", "core"},
     "quality": {"errors", "settings", "core", "quality"},
     "usd": {"errors", "settings", "core", "quality", "usd", ""},
+    "batch": {"errors", "settings", "core", "quality", "usd", "batch", ""},
 }
-#: Modules outside ``usd/`` that may import ``pxr``: the CLI routes USD's diagnostics.
-PXR_OUTSIDE_USD = {"cli.py"}
+#: Modules outside ``usd/`` that may import ``pxr`` (none: USD's diagnostics have their
+#: home in ``usd.diagnostics``).
+PXR_OUTSIDE_USD = set()
 
 
 def _modules():
@@ -78,6 +80,13 @@ def test_the_numeric_core_runs_without_usd():
             "assert sys.modules['pxr'] is None\n")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
+
+
+def test_dask_loads_only_when_a_batch_runs():
+    code = ("import sys, usd_skin_transfer.cli, usd_skin_transfer.batch.runner, "
+            "usd_skin_transfer.batch.command; print('distributed' in sys.modules)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.stdout.split() == ["False"], proc.stderr
 
 
 def test_importing_the_package_does_not_start_usd():

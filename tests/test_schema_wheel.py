@@ -53,6 +53,8 @@ def test_installed_wheel_registers_schema_from_package_data(tmp_path):
     names = zipfile.ZipFile(wheel).namelist()
     for name in SCHEMA_FILES:
         assert f"usd_skin_transfer/schemas/{name}" in names
+    for init in (REPO / "usd_skin_transfer").rglob("__init__.py"):   # every subpackage ships
+        assert init.relative_to(REPO).as_posix() in names
 
     site = tmp_path / "site"
     _pip("install", "--no-deps", "-q", "--target", str(site), str(wheel), cwd=tmp_path)

@@ -78,12 +78,16 @@ def run_command(args, overrides, prog):
     except SkinTransferError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        # The cluster is closed; a stage cut off mid-save is completed by the next run.
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130
     finally:
         if progress is not None:
             progress.close()
     for outcome in batch.stages:
         if outcome.status == "failed":
-            print(f"{prog}: error: {outcome.error}", file=sys.stderr)
+            print(f"{prog}: error: {outcome.stage}: {outcome.error}", file=sys.stderr)
     if not args.quiet:
         counts = batch.counts()
         print(f"{prog}: {len(batch.stages)} stages: {counts['done']} done, "

@@ -22,6 +22,7 @@ import dataclasses
 import logging
 import multiprocessing
 import os
+import uuid
 
 from .. import __version__
 from ..errors import BatchError
@@ -34,8 +35,6 @@ log = logging.getLogger(__name__)
 FORK_PRELOAD = ("distributed", "numpy", "scipy.sparse", "igl", "usd_skin_transfer.core")
 #: The nanny ends a worker above this fraction of its memory limit (Dask's default).
 _TERMINATE_FRACTION = 0.95
-#: Seconds to wait for an external scheduler.
-CONNECT_TIMEOUT = 30
 
 
 def default_workers():
@@ -74,8 +73,9 @@ class Engine:
 
         from .worker import run_stage
 
+        batch = uuid.uuid4().hex[:12]  # keys are global on a shared scheduler
         futures = {self.client.submit(run_stage, spec, options, pure=False,
-                                      key=f"stage-{i}-{os.path.basename(spec.path)}"): i
+                                      key=f"stage-{batch}-{i}-{os.path.basename(spec.path)}"): i
                    for i, spec in enumerate(stages)}
         for future in as_completed(futures):
             i = futures[future]
@@ -90,11 +90,10 @@ class Engine:
         except KilledWorker as exc:
             why = self.limit_reasons.get(spec.given)
             detail = f"; it {why}" if why else " (killed, out of memory or crashed)"
-            return outcomes.failed(spec, f"{spec.given}: every worker that ran it died "
+            return outcomes.failed(spec, f"every worker that ran it died "
                                          f"({exc.allowed_failures + 1} attempts){detail}")
         except Exception as exc:  # noqa: BLE001 - a cluster failure is this stage's failure
-            return outcomes.failed(spec, f"{spec.given}: could not run on the cluster: "
-                                         f"{type(exc).__name__}: {exc}")
+            return outcomes.failed(spec, f"could not run on the cluster: {type(exc).__name__}: {exc}")
 
     def _limit_event(self, event):
         _, message = event
@@ -191,12 +190,15 @@ def engine(workers=None, scheduler=None, *, stage_memory=None, retries=2, debug=
 
     from .worker import LIMIT_TOPIC
 
-    if not debug:
-        logging.getLogger("distributed").setLevel(logging.ERROR)
+    dask_log = logging.getLogger("distributed")
     with contextlib.ExitStack() as stack:
+        stack.callback(dask_log.setLevel, dask_log.level)
+        if not debug:
+            dask_log.setLevel(logging.ERROR)
         if scheduler:
             try:
-                client = stack.enter_context(Client(scheduler, timeout=CONNECT_TIMEOUT))
+                # Waits up to Dask's distributed.comm.timeouts.connect (30 s by default).
+                client = stack.enter_context(Client(scheduler))
             except (OSError, TimeoutError) as exc:
                 raise BatchError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
             count = len(client.scheduler_info().get("workers", {}))

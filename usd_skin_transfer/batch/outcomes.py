@@ -6,10 +6,13 @@ The JSON is ``{"stages": [...], "counts": {...}}``; each stage is
 naming the prim) when it failed. ``counts`` has one entry per status.
 """
 
+import contextlib
 import dataclasses
 import json
+import logging
 import os
 import tempfile
+import threading
 
 #: Every status a stage can end in.
 STAGE_STATUSES = ("done", "up-to-date", "failed")
@@ -28,7 +31,8 @@ class StageOutcome:
     status : str
         One of ``STAGE_STATUSES``.
     error : str
-        The one-line message when failed, else empty.
+        The one-line message when failed (naming the prim as ``<path>`` when one is at
+        fault; the stage's own path is in ``stage``), else empty.
     garments : list of dict
         ``GarmentReport.to_dict()`` of each garment.
     written : list of str
@@ -133,3 +137,48 @@ class BatchReport:
         finally:
             if os.path.exists(tmp):
                 os.remove(tmp)
+
+
+# --------------------------------------------------------------------------- logs
+
+_PACKAGE = "usd_skin_transfer"
+_collecting = threading.local()
+
+
+class StageLog(logging.Handler):
+    """Keeps the records logged by the stage running in this thread (see :func:`collecting`).
+
+    Progress records (the single-stage command's live line) are dropped.
+    """
+
+    def emit(self, record):
+        records = getattr(_collecting, "records", None)
+        if records is None or hasattr(record, "progress") or hasattr(record, "stage"):
+            return
+        if record.levelno >= _collecting.level:
+            records.append((record.levelno, record.getMessage()))
+
+
+@contextlib.contextmanager
+def collecting(level=logging.WARNING):
+    """Collect this thread's records at ``level`` and above into the yielded list
+    (a :class:`StageLog` must be among the package logger's handlers)."""
+    _collecting.records, _collecting.level = [], level
+    try:
+        yield _collecting.records
+    finally:
+        _collecting.records = None
+
+
+@contextlib.contextmanager
+def captured(level=logging.WARNING):
+    """:func:`collecting`, with the package's own handlers set aside meanwhile."""
+    package = logging.getLogger(_PACKAGE)
+    saved = (list(package.handlers), package.propagate)
+    package.handlers[:] = [StageLog(logging.DEBUG)]
+    package.propagate = False
+    try:
+        with collecting(level) as records:
+            yield records
+    finally:
+        package.handlers[:], package.propagate = saved

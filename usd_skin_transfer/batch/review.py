@@ -23,15 +23,15 @@ body{font:14px/1.4 system-ui,sans-serif;margin:1.5em;color:#1d1d1f;background:#f
 h1{font-size:1.3em;margin:0 0 .3em}
 p.counts span{margin-right:1.2em}
 .bar{margin:.8em 0}
-table{border-collapse:collapse;background:#fff;width:100%}
+table{border-collapse:collapse;background:#fff}
 th,td{border-bottom:1px solid #e3e3e6;padding:.35em .6em;text-align:left;vertical-align:middle}
 th{position:sticky;top:0;background:#f0f0f3;cursor:pointer;user-select:none;white-space:nowrap}
 th[aria-sort=ascending]::after{content:" \\25B2"}th[aria-sort=descending]::after{content:" \\25BC"}
 td.num{text-align:right;font-variant-numeric:tabular-nums}
-td.err{color:#a1001b;max-width:40em}
+td.err{color:#a1001b;max-width:28em}
 tr.failed td{background:#fff1f2}
 .status{font-weight:600}.failed .status{color:#a1001b}.bound .status{color:#1a6b2f}
-img{height:96px;display:block}
+img{height:110px;width:auto;display:block}
 """
 
 _SCRIPT = """
@@ -40,7 +40,7 @@ _SCRIPT = """
   var heads=table.tHead.rows[0].cells;
   function key(row,i){var c=row.cells[i],v=c.getAttribute('data-sort');
     if(v===null)v=c.textContent; var n=parseFloat(v);
-    return (v!==''&&!isNaN(n)&&isFinite(v))?[0,n]:[1,v.toLowerCase()];}
+    return v===''?[2,'']:(!isNaN(n)&&isFinite(v))?[0,n]:[1,v.toLowerCase()];}
   function cmp(a,b){if(a[0]!==b[0])return a[0]-b[0];return a[1]<b[1]?-1:a[1]>b[1]?1:0;}
   Array.prototype.forEach.call(heads,function(th,i){
     th.addEventListener('click',function(){
@@ -49,7 +49,9 @@ _SCRIPT = """
       th.setAttribute('aria-sort',down?'descending':'ascending');
       var rows=Array.prototype.slice.call(body.rows);
       rows.forEach(function(r,k){r._k=k;});
-      rows.sort(function(a,b){var c=cmp(key(a,i),key(b,i));return (down?-c:c)||a._k-b._k;});
+      rows.sort(function(a,b){var x=key(a,i),y=key(b,i),c=cmp(x,y);
+        if(x[0]===2||y[0]===2)return c||a._k-b._k;  // empty cells last either way
+        return (down?-c:c)||a._k-b._k;});
       rows.forEach(function(r){body.appendChild(r);});
     });
   });
@@ -74,6 +76,11 @@ def _cell(text, sort=None, css=None):
     attrs = f' data-sort="{html.escape(str(sort))}"' if sort is not None else ""
     attrs += f' class="{css}"' if css else ""
     return f"<td{attrs}>{html.escape(str(text))}</td>"
+
+
+def _titled(text, title):
+    """A cell showing ``text`` with ``title`` on hover (the stage's path as given)."""
+    return f'<td title="{html.escape(str(title), quote=True)}">{html.escape(str(text))}</td>'
 
 
 def _quality_cells(quality):
@@ -112,7 +119,7 @@ def _rows(batch, page_dir, with_quality):
             status = "up-to-date" if garment.get("freshness") == "up-to-date" else garment["status"]
             reason = garment.get("reason") or (stage.error if failed else "")
             seconds = (garment.get("timings") or {}).get("total")
-            cells = [_cell(stage.stage), _cell(garment["path"]),
+            cells = [_titled(stage.relative or stage.stage, stage.stage), _cell(garment["path"]),
                      _cell(status, css="status"),
                      _cell(garment.get("matched", ""), css="num"),
                      _cell(garment.get("inpainted", ""), css="num"),

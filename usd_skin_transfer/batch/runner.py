@@ -31,23 +31,29 @@ CLUSTER_START_SECONDS = 3.0
 
 
 def _look(spec, options):
-    """The stage's outcome when nothing has to be computed, else None."""
+    """The stage's outcome when nothing has to be computed, else None.
+
+    Its log records are kept with the outcome; a stage handed to the cluster
+    logs them again there.
+    """
     from ..usd.pipeline import pending
 
     start = time.perf_counter()
-    try:
-        report, work = pending(spec.path, spec.output, settings=options.settings,
-                               on_existing=options.on_existing, cli_overrides=options.overrides,
-                               force=options.force, report_dir=spec.report_dir)
-    except SkinTransferError as exc:
-        report = getattr(exc, "report", None)
-        _stage_report(spec, report)
-        return outcomes.outcome(spec, report, time.perf_counter() - start, "client", str(exc))
+    error = None
+    with outcomes.captured(logging.DEBUG if options.debug else logging.WARNING) as logs:
+        try:
+            report, work = pending(spec.path, spec.output, settings=options.settings,
+                                   on_existing=options.on_existing, cli_overrides=options.overrides,
+                                   force=options.force, report_dir=spec.report_dir)
+        except SkinTransferError as exc:
+            report, work, error = getattr(exc, "report", None), [], str(exc)
     if work:
         log.debug("%s: %d to compute (%s)", spec.given, len(work), work[0][1])
         return None
     _stage_report(spec, report)
-    return outcomes.outcome(spec, report, time.perf_counter() - start, "client")
+    found = outcomes.outcome(spec, report, time.perf_counter() - start, "client", error, list(logs))
+    _emit(found)
+    return found
 
 
 def _stage_report(spec, report):

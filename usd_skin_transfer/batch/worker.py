@@ -13,7 +13,6 @@ stage's time and memory limits, every failure turned into a failed
 
 import dataclasses
 import logging
-import threading
 import time
 
 from distributed import WorkerPlugin, get_worker
@@ -29,18 +28,6 @@ LIMIT_TOPIC = "usd-skin-transfer-limits"
 SURFACES_PER_WORKER = 8
 
 _PACKAGE = "usd_skin_transfer"
-_captured = threading.local()
-
-
-class _TaskLog(logging.Handler):
-    """Keeps the records of the task running in this thread (see :func:`_capturing`)."""
-
-    def emit(self, record):
-        records = getattr(_captured, "records", None)
-        if records is None or hasattr(record, "progress") or hasattr(record, "stage"):
-            return
-        if record.levelno >= getattr(_captured, "level", logging.WARNING):
-            records.append((record.levelno, f"{record.name}: {record.getMessage()}"))
 
 
 class WorkerSetup(WorkerPlugin):
@@ -69,7 +56,7 @@ class WorkerSetup(WorkerPlugin):
 
         SURFACES.resize(SURFACES_PER_WORKER)
         package = logging.getLogger(_PACKAGE)
-        package.handlers[:] = [_TaskLog(logging.DEBUG)]
+        package.handlers[:] = [outcomes.StageLog(logging.DEBUG)]
         package.setLevel(logging.DEBUG)
         package.propagate = False
         if worker.state.nthreads > 1:
@@ -135,18 +122,16 @@ def run_stage(spec, options):
     StageOutcome
     """
     start = time.perf_counter()
-    _captured.records, _captured.level = [], logging.DEBUG if options.debug else logging.WARNING
     report = error = None
     exceeded = lambda: None  # noqa: E731 - replaced by the watchdog's own
-    try:
-        with limited(_resolved(options.limits), _announce(spec)) as exceeded:
-            try:
-                report, error = _transfer(spec, options)
-            except Exception as exc:  # noqa: BLE001 - one stage's bug must not end the batch
-                logging.getLogger(__name__).debug("internal error", exc_info=True)
-                error = f"{spec.given}: internal error: {type(exc).__name__}: {exc}"
-    except StageLimitExceeded:
-        report, error = None, f"{spec.given}: {exceeded() or 'exceeded a limit'}; stopped"
-    finally:
-        logs, _captured.records = _captured.records, None
-    return outcomes.outcome(spec, report, time.perf_counter() - start, _where(), error, logs)
+    with outcomes.collecting(logging.DEBUG if options.debug else logging.WARNING) as logs:
+        try:
+            with limited(_resolved(options.limits), _announce(spec)) as exceeded:
+                try:
+                    report, error = _transfer(spec, options)
+                except Exception as exc:  # noqa: BLE001 - one stage's bug must not end the batch
+                    logging.getLogger(__name__).debug("internal error", exc_info=True)
+                    error = f"internal error: {type(exc).__name__}: {exc}"
+        except StageLimitExceeded:
+            report, error = None, f"{exceeded() or 'exceeded a limit'}; stopped"
+    return outcomes.outcome(spec, report, time.perf_counter() - start, _where(), error, list(logs))
