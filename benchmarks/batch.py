@@ -177,11 +177,12 @@ def scheduler_overhead(workers, tasks=2000):
     return started, per_task * 1000, closed
 
 
-def stage_costs(folder, workers, scratch):
-    """Median per-stage seconds inside a warm worker: (whole stage, transfer, the rest)."""
+def stage_costs(folder, scratch):
+    """Median per-stage seconds inside a warm worker, one stage at a time (the machine's
+    cores all its own, as each worker of a cluster has): (whole stage, transfer, the rest)."""
     from usd_skin_transfer.batch.runner import run_batch
 
-    result = run_batch([str(folder)], output_dir=str(scratch), workers=workers)
+    result = run_batch([str(folder)], output_dir=str(scratch), workers=1)
     whole, transfer = [], []
     for stage in result.stages:
         whole.append(stage.seconds)
@@ -232,21 +233,23 @@ def main(argv=None):
         startup, per_task, closed = scheduler_overhead(args.workers)
         print(f"embedded cluster of {args.workers}: start-up {startup:.2f} s, close {closed:.2f} s, "
               f"scheduler per-task overhead {per_task:.2f} ms (no-op tasks)  ({load()})", flush=True)
-        costs = {"small": stage_costs(small_dir, args.workers, scratch / "costs-small")}
+        costs = {"small": stage_costs(small_dir, scratch / "costs-small")}
         if large:
-            costs["large"] = stage_costs(large_dir, args.workers, scratch / "costs-large")
+            costs["large"] = stage_costs(large_dir, scratch / "costs-large")
         for name, (whole, transfer, rest) in costs.items():
             n = len(small if name == "small" else large)
             loop_each = medians[name]["loop"] / n
-            print(f"{name}: a stage in a warm worker {whole * 1000:.0f} ms = transfer {transfer * 1000:.0f} ms"
-                  f" + overhead left {rest * 1000:.0f} ms (USD I/O, discovery, authoring, verification,"
-                  f" save); a single-stage run costs {loop_each * 1000:.0f} ms  ({load()})", flush=True)
-        # What the client pays whatever the cluster: interpreter, imports, the first look at a stage.
-        client_fixed = max(medians["small"]["batch"] - startup - closed
-                           - args.small * costs["small"][0] / args.workers, 0.0)
-        print(f"client's own fixed cost (derived): {client_fixed:.2f} s")
-        print(f"\nexpected wall time of {TABLE_STAGES} stages (start-up {startup:.1f} s, "
-              f"{per_task:.2f} ms per task in the scheduler, client {client_fixed:.1f} s):")
+            print(f"{name}: a stage in a warm worker (one at a time) {whole * 1000:.0f} ms = transfer "
+                  f"{transfer * 1000:.0f} ms + overhead left {rest * 1000:.0f} ms (USD I/O, discovery, "
+                  f"authoring, verification, save); a single-stage run costs {loop_each * 1000:.0f} ms, "
+                  f"so {loop_each * 1000 - whole * 1000:.0f} ms of it is start-up  ({load()})", flush=True)
+        # What the client pays whatever the cluster: interpreter, imports, a look at the stages
+        # (the small rerun's time, an upper bound).
+        client_fixed = medians["small"]["rerun"]
+        print(f"client's own cost (the small rerun): {client_fixed:.2f} s")
+        print(f"\nexpected wall time of {TABLE_STAGES} stages, one core per worker (start-up "
+              f"{startup:.1f} s, {per_task:.2f} ms per task in the scheduler, client "
+              f"{client_fixed:.1f} s; {load()}):")
         print(table(startup + closed, per_task, costs, client_fixed))
     finally:
         shutil.rmtree(scratch, ignore_errors=True)

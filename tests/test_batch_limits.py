@@ -1,5 +1,7 @@
 """Per-stage limits in a worker thread, and the worker's body-surface cache (no cluster)."""
 
+import subprocess
+import sys
 import threading
 import time
 
@@ -45,6 +47,16 @@ def test_a_stage_past_its_memory_limit_is_stopped():
                 held.append(np.ones(2**20 // 8 * 8))    # 8 MiB each, touched
                 time.sleep(0.01)
     assert sum(a.nbytes for a in held) < 1000 * 2**20
+
+
+def test_a_stage_stuck_in_one_long_call_ends_its_process_after_the_grace():
+    code = ("import time\n"
+            "from usd_skin_transfer.batch.limits import StageLimits, limited\n"
+            "with limited(StageLimits(seconds=0.2, grace=0.5)):\n"
+            "    time.sleep(30)\n")      # one C call: no Python instruction to stop at
+    start = time.monotonic()
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=60)
+    assert done.returncode != 0 and time.monotonic() - start < 15
 
 
 def test_a_thread_replacing_files_is_never_cut_off():
@@ -97,3 +109,16 @@ def test_stages_on_one_body_build_its_search_tree_once_per_worker(tmp_path, monk
     assert [o.status for o in outcomes] == ["done"] * 3
     assert len(built) == 1 and (SURFACES.misses, SURFACES.hits) == (1, 2)
     SURFACES.clear()
+
+
+def test_a_layer_written_by_several_stages_is_reported(caplog):
+    from usd_skin_transfer.batch import outcomes, runner
+
+    batch = outcomes.BatchReport([
+        outcomes.StageOutcome("a.usda", "done", written=["/w/shirt.usda", "/w/a.usda"]),
+        outcomes.StageOutcome("b.usda", "done", written=["/w/shirt.usda"]),
+        outcomes.StageOutcome("c.usda", "up-to-date")])
+    with caplog.at_level("WARNING", logger="usd_skin_transfer"):
+        runner._warn_shared_writes(batch)
+    assert [r.getMessage().split(":")[0] for r in caplog.records] == [
+        "/w/shirt.usda was written by 2 stages (a.usda, b.usda)"]

@@ -43,8 +43,9 @@ def test_review_page_loads_sorts_filters_and_shows_every_picture(tmp_path):
         assert all(complete and width > 0 for _, complete, width in images), images
         assert all(not src.startswith(("/", "file:")) for src, _, _ in images)
         assert len(browser.evaluate(_COLUMN.format(0))) == 6
-        assert "tearing (ours / closest / plain)" in browser.evaluate(
-            "Array.from(document.querySelectorAll('th')).map(h => h.textContent)")
+        assert browser.evaluate("Array.from(document.querySelectorAll('th')).map(h => h.textContent)") \
+            == ["stage", "garment", "status", "matched", "inpainted", "time (s)",
+                "tearingours / closest / plain", "stretchours / closest / plain", "picture", "reason"]
 
         browser.evaluate(f"document.querySelectorAll('th')[{TIME_COLUMN}].click()")
         times = browser.evaluate(_COLUMN.format(TIME_COLUMN))

@@ -16,6 +16,8 @@ from .stages import StageOptions
 
 #: Share of a worker's memory a stage may use by default.
 DEFAULT_MEMORY_SHARE = 0.9
+#: Smallest per-stage memory limit: a worker holds about 250 MiB before its first stage.
+MIN_MEMORY = 512 * 2**20
 
 _UNITS = {"": 1, "b": 1, "k": 2**10, "kb": 10**3, "kib": 2**10, "m": 2**20, "mb": 10**6, "mib": 2**20,
           "g": 2**30, "gb": 10**9, "gib": 2**30, "t": 2**40, "tb": 10**12, "tib": 2**40}
@@ -61,6 +63,9 @@ def batch_limits(seconds, memory, workers=None, scheduler=None):
             total_memory() / (workers or default_workers()) * DEFAULT_MEMORY_SHARE)
     else:
         share = parse_size(memory) or None
+        if share is not None and share < MIN_MEMORY:
+            raise ValueError(f"--memory-limit must be at least {MIN_MEMORY // 2**20} MiB (a worker "
+                             "process alone holds about 250 MiB), or 0 for none")
     return StageLimits(seconds=seconds or None, memory=share)
 
 
@@ -85,6 +90,8 @@ def run_command(args, overrides, prog):
     finally:
         if progress is not None:
             progress.close()
+    if not batch.stages:
+        print(f"{prog}: no stages found in {' '.join(args.paths)}", file=sys.stderr)
     for outcome in batch.stages:
         if outcome.status == "failed":
             print(f"{prog}: error: {outcome.stage}: {outcome.error}", file=sys.stderr)

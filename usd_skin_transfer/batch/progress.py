@@ -62,7 +62,7 @@ class Progress:
             self.stream.flush()
 
     def close(self):
-        """Clear the line."""
+        """Clear the line (it is drawn again on the next update)."""
         if self.enabled:
             self.stream.write("\r\033[K")
             self.stream.flush()

@@ -25,10 +25,11 @@ p.counts span{margin-right:1.2em}
 .bar{margin:.8em 0}
 table{border-collapse:collapse;background:#fff}
 th,td{border-bottom:1px solid #e3e3e6;padding:.35em .6em;text-align:left;vertical-align:middle}
-th{position:sticky;top:0;background:#f0f0f3;cursor:pointer;user-select:none;white-space:nowrap}
+th{position:sticky;top:0;background:#f0f0f3;cursor:pointer;user-select:none;white-space:nowrap;
+   vertical-align:bottom}
 th[aria-sort=ascending]::after{content:" \\25B2"}th[aria-sort=descending]::after{content:" \\25BC"}
 td.num{text-align:right;font-variant-numeric:tabular-nums}
-td.err{color:#a1001b;max-width:28em}
+td.err{color:#a1001b;max-width:22em}
 tr.failed td{background:#fff1f2}
 .status{font-weight:600}.failed .status{color:#a1001b}.bound .status{color:#1a6b2f}
 img{height:110px;width:auto;display:block}
@@ -110,6 +111,12 @@ def _picture_cell(stage_dir, page_dir, garment, index):
             f"{lazy}></a></td>")
 
 
+def _head(text):
+    """A header; a quality one breaks after its name (``tearing:`` / the three methods)."""
+    name, colon, rest = text.partition(": ")
+    return f"{html.escape(name)}<br>{html.escape(rest)}" if colon else html.escape(text)
+
+
 def _rows(batch, page_dir, with_quality):
     rows = []
     for stage in batch.stages:
@@ -126,8 +133,8 @@ def _rows(batch, page_dir, with_quality):
                      _cell(_number(seconds), sort=_number(seconds), css="num")]
             if with_quality:
                 cells += _quality_cells(garment.get("quality"))
-            cells.append(_cell(reason, css="err" if failed else None))
             cells.append(_picture_cell(stage.report_dir, page_dir, garment, len(rows)))
+            cells.append(_cell(reason, css="err" if failed else None))
             css = "failed" if failed else html.escape(status)
             rows.append(f'<tr class="{css}">{"".join(cells)}</tr>')
     return rows
@@ -150,8 +157,8 @@ def write_review(batch, report_dir):
     os.makedirs(page_dir, exist_ok=True)
     with_quality = any(g.get("quality") for s in batch.stages for g in s.garments)
     heads = ["stage", "garment", "status", "matched", "inpainted", "time (s)"]
-    heads += [f"{name} (ours / closest / plain)" for name, _ in _QUALITY] if with_quality else []
-    heads += ["reason", "picture"]
+    heads += [f"{name}: ours / closest / plain" for name, _ in _QUALITY] if with_quality else []
+    heads += ["picture", "reason"]
     counts = batch.counts()
     summary = "".join(f"<span>{html.escape(k)}: <b>{v}</b></span>" for k, v in counts.items())
     page = "\n".join([
@@ -162,7 +169,7 @@ def write_review(batch, report_dir):
         "<h1>usd_skin_transfer batch review</h1>",
         f'<p class="counts">{len(batch.stages)} stages: {summary}</p>',
         '<div class="bar"><label><input type="checkbox" id="failures"> failures only</label></div>',
-        '<table id="rows"><thead><tr>' + "".join(f"<th>{html.escape(h)}</th>" for h in heads)
+        '<table id="rows"><thead><tr>' + "".join(f"<th>{_head(h)}</th>" for h in heads)
         + "</tr></thead><tbody>", *_rows(batch, page_dir, with_quality), "</tbody></table>",
         f'<script type="application/json" id="counts">{json.dumps(counts)}</script>',
         f"<script>{_SCRIPT}</script>", "</body></html>", ""])

@@ -30,7 +30,7 @@ log = logging.getLogger(__name__)
 CLUSTER_START_SECONDS = 3.0
 
 
-def _look(spec, options):
+def _look(spec, options, progress=None):
     """The stage's outcome when nothing has to be computed, else None.
 
     Its log records are kept with the outcome; a stage handed to the cluster
@@ -52,6 +52,8 @@ def _look(spec, options):
         return None
     _stage_report(spec, report)
     found = outcomes.outcome(spec, report, time.perf_counter() - start, "client", error, list(logs))
+    if progress is not None and found.logs:
+        progress.close()
     _emit(found)
     return found
 
@@ -78,7 +80,7 @@ def _look_ahead(stages, options, results, progress):
             per_stage = (time.monotonic() - since) / (i - 1)
             if per_stage * (len(stages) - i) > CLUSTER_START_SECONDS:
                 return list(range(i, len(stages)))
-        found = _look(spec, options)
+        found = _look(spec, options, progress)
         if found is None:
             return list(range(i, len(stages)))
         results[i] = found
@@ -99,6 +101,19 @@ def _with_output_folders(stages, dry_run):
             spec = dataclasses.replace(spec, output=None)
         kept.append(spec)
     return kept
+
+
+def _warn_shared_writes(batch):
+    """Files several stages wrote in place: the stages share a layer, and the last write won."""
+    writers = {}
+    for outcome in batch.stages:
+        for path in outcome.written:
+            writers.setdefault(path, []).append(outcome.stage)
+    for path, stages in writers.items():
+        if len(stages) > 1:
+            log.warning("%s was written by %d stages (%s): they share this layer, so in place the "
+                        "last one to finish won; use --output-dir for characters that share "
+                        "garment layers", path, len(stages), ", ".join(stages[:3]))
 
 
 def _emit(outcome):
@@ -157,10 +172,13 @@ def run_batch(paths, *, output_dir=None, workers=None, scheduler=None, report=No
                 progress.running()
             for k, found in running.run([stages[i] for i in todo], options):
                 results[todo[k]] = found
+                if progress is not None and found.logs:
+                    progress.close()  # the stage's warnings print on lines of their own
                 _emit(found)
                 if progress is not None:
                     progress.update(found)
     batch = outcomes.BatchReport(results)
+    _warn_shared_writes(batch)
     if report:
         batch.write_json(report)
     if report_dir:
