@@ -39,8 +39,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent / "sample_stages"))
@@ -193,7 +191,7 @@ def stage_costs(folder, scratch):
 
 def table(startup, per_task_ms, costs, client_fixed):
     """Expected wall time of TABLE_STAGES stages per worker count, on paper."""
-    lines = [f"| stages of this kind | " + " | ".join(f"{w} worker{'s' * (w > 1)}" for w in TABLE_WORKERS)
+    lines = ["| stages of this kind | " + " | ".join(f"{w} worker{'s' * (w > 1)}" for w in TABLE_WORKERS)
              + " |", "|---|" + "---|" * len(TABLE_WORKERS)]
     for name, (whole, _, _) in costs.items():
         cells = []
@@ -226,7 +224,7 @@ def main(argv=None):
         small_dir, large_dir = scratch / "small", scratch / "large"
         print(f"writing {args.small} small and {args.large} large stages ({load()})", flush=True)
         small = write_small(small_dir, args.small)
-        large = write_large(large_dir, args.large, synthetic.parse_size(args.large_size)) if args.large else []
+        large = write_large(large_dir, args.large, synthetic.parse_size(args.large_size))
         medians = {"small": compare("small", small_dir, small, args.workers, args.repeat, scratch)}
         if large:
             medians["large"] = compare("large", large_dir, large, args.workers, args.repeat, scratch)
