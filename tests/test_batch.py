@@ -134,15 +134,21 @@ def test_rerun_is_up_to_date_and_only_a_changed_stage_is_recomputed(tmp_path, ov
 
 
 def test_a_stage_over_its_time_limit_is_reported_failed(tmp_path):
-    stages = characters(tmp_path, 2)
+    from test_batch_cluster import heavy_character
+
+    stages = []
+    for k in range(3):       # long enough that a raise swallowed once is raised again in time
+        (tmp_path / f"c{k}").mkdir()
+        stages.append(tmp_path / f"c{k}" / "char.usda")
+        heavy_character(stages[-1])
     before = snapshot(tmp_path)
-    options = StageOptions(limits=StageLimits(seconds=0.001, grace=30))
+    options = StageOptions(limits=StageLimits(seconds=0.001, grace=30), force=True)
     batch = run_batch([str(p) for p in stages], workers=1, options=options)
-    assert [s.status for s in batch.stages] == ["failed", "failed"]
-    assert all("exceeded its time limit of 0.001 s" in s.error for s in batch.stages)
+    assert [(s.status, s.error) for s in batch.stages] == [
+        ("failed", "exceeded its time limit of 0.001 s; stopped")] * 3
     assert snapshot(tmp_path) == before
-    # The worker lived on: the same cluster's next stages run normally.
-    assert run_batch([str(p) for p in stages], workers=1).counts()["done"] == 2
+    # One worker ran all three: stopping a stage did not end it.
+    assert len({s.where for s in batch.stages}) == 1
 
 
 def test_installed_command_usage_errors_and_both_front_doors(tmp_path):

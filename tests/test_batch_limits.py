@@ -30,9 +30,10 @@ def test_a_stage_past_its_time_limit_is_stopped_and_one_within_it_is_not():
             _spin(10)
     assert time.monotonic() - start < 2
     assert reasons == ["exceeded its time limit of 0.2 s"]
-    with limited(StageLimits(seconds=5)) as exceeded:
+    watch = limited(StageLimits(seconds=5))
+    with watch:
         _spin(0.1)
-    assert exceeded() is None
+    assert watch.reason is None
     _spin(0.3)                                  # nothing pending once the block is over
 
 

@@ -32,7 +32,7 @@ log = logging.getLogger(__name__)
 
 #: Modules the embedded cluster's fork server imports once for all its workers.
 #: No ``pxr``: USD's thread pool would not survive the fork.
-FORK_PRELOAD = ("distributed", "numpy", "scipy.sparse", "igl", "usd_skin_transfer.core")
+FORK_PRELOAD = ("distributed", "numpy", "scipy.sparse", "igl", "usd_skin_transfer.core.transfer")
 #: The nanny ends a worker above this fraction of its memory limit (Dask's default).
 _TERMINATE_FRACTION = 0.95
 
@@ -148,11 +148,11 @@ def _local_cluster(workers, worker_memory, debug):
                         silence_logs=logging.WARNING if debug else logging.ERROR)
 
 
-def _setup_workers(client):
+def _setup_workers(client, quality):
     from .worker import WorkerSetup
 
     try:
-        client.register_plugin(WorkerSetup(__version__))
+        client.register_plugin(WorkerSetup(__version__, quality))
     except Exception as exc:  # noqa: BLE001 - whatever the workers raised, in one line
         raise BatchError(f"the workers cannot run usd_skin_transfer {__version__} stages: "
                          f"{type(exc).__name__}: {exc} (install the same version on every worker)"
@@ -160,7 +160,8 @@ def _setup_workers(client):
 
 
 @contextlib.contextmanager
-def engine(workers=None, scheduler=None, *, stage_memory=None, retries=2, debug=False):
+def engine(workers=None, scheduler=None, *, stage_memory=None, retries=2, quality=False,
+           debug=False):
     """The cluster to run stages on, for the duration of the block.
 
     Parameters
@@ -174,6 +175,8 @@ def engine(workers=None, scheduler=None, *, stage_memory=None, retries=2, debug=
         memory limit just above it.
     retries : int
         Attempts after the first for a task whose worker died (embedded cluster).
+    quality : bool
+        Stages compute quality figures or pictures (workers import for them up front).
     debug : bool
         Let Dask's own warnings through.
 
@@ -208,7 +211,7 @@ def engine(workers=None, scheduler=None, *, stage_memory=None, retries=2, debug=
             stack.enter_context(_configure(retries, worker_memory))
             cluster = stack.enter_context(_local_cluster(count, worker_memory, debug))
             client = stack.enter_context(Client(cluster))
-        _setup_workers(client)
+        _setup_workers(client, quality)
         running = Engine(client, scheduler or client.scheduler.address, count)
         client.subscribe_topic(LIMIT_TOPIC, running._limit_event)
         yield running

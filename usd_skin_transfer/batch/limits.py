@@ -16,7 +16,6 @@ worker that outgrows its own memory limit. Run one thread per worker process:
 the limits measure the process, and ``faulthandler`` keeps one timer.
 """
 
-import contextlib
 import ctypes
 import dataclasses
 import faulthandler
@@ -30,8 +29,9 @@ from ..usd import saving
 
 #: Seconds between two samples of time and memory.
 POLL_SECONDS = 0.05
-#: Seconds between two raises when a stage swallowed the first one.
-RAISE_AGAIN_SECONDS = 1.0
+#: Seconds between two raises when a stage swallowed the first one (USD's own
+#: module loader, say, catches what is raised while it imports).
+RAISE_AGAIN_SECONDS = POLL_SECONDS
 
 _set_async_exc = ctypes.pythonapi.PyThreadState_SetAsyncExc
 _set_async_exc.argtypes = (ctypes.c_ulong, ctypes.c_void_p)
@@ -70,17 +70,40 @@ class StageLimits:
         return f"exceeded its memory limit of {self.memory / 2**30:.3g} GiB"
 
 
-class _Watch:
-    """The watchdog of one running stage."""
+class Watch:
+    """The watchdog of one running stage (see :func:`limited`)."""
+
+    #: Raises after which a stage that keeps swallowing them is left to ``faulthandler``.
+    MAX_RAISES = 25
+    _active = {}  # thread id -> its Watch, so a leftover one is stopped by the next stage
 
     def __init__(self, limits, thread_id, on_exceeded):
         self.limits, self.thread_id, self.on_exceeded = limits, thread_id, on_exceeded
         self.lock = threading.Lock()
         self.finished = threading.Event()
-        self.reason = None
+        self.kind = None
+        self.raises = 0
         self.start = time.monotonic()
         self.process = psutil.Process(os.getpid())
         self.thread = threading.Thread(target=self._run, name="usd-skin-transfer-limits", daemon=True)
+        self.sink = None
+
+    @property
+    def reason(self):
+        """``"exceeded its time limit of 60 s"`` once a limit was hit, else None."""
+        return self.limits.describe(self.kind) if self.kind else None
+
+    def begin(self):
+        """Stop what an earlier stage of this thread left running, arm the limits."""
+        leftover = Watch._active.get(self.thread_id)
+        if leftover is not None:
+            leftover.end()
+        Watch._active[self.thread_id] = self
+        if self.limits.seconds is not None:
+            self.sink = open(os.devnull, "w")  # noqa: SIM115 - closed by end()
+            faulthandler.dump_traceback_later(self.limits.seconds + self.limits.grace, exit=True,
+                                              file=self.sink)
+        self.thread.start()
 
     def _exceeded(self):
         if self.limits.seconds is not None and time.monotonic() - self.start > self.limits.seconds:
@@ -95,62 +118,77 @@ class _Watch:
             if self.finished.is_set() or saving.in_save_section(self.thread_id):
                 return False
             _set_async_exc(self.thread_id, id(StageLimitExceeded))
+            self.raises += 1
             return True
+
+    def _pause(self):
+        """Until the next sample: the poll interval, or less when the time limit is nearer."""
+        if self.limits.seconds is None:
+            return POLL_SECONDS
+        left = self.limits.seconds - (time.monotonic() - self.start)
+        return min(POLL_SECONDS, max(left, 0.001))
 
     def _run(self):
         last = None
-        while not self.finished.wait(POLL_SECONDS):
-            kind = self.reason or self._exceeded()
+        while not self.finished.wait(self._pause()):
+            kind = self.kind or self._exceeded()
             if kind is None:
                 continue
-            if self.reason is None:
-                self.reason = kind
-                self.on_exceeded(self.limits.describe(kind))
-            if (last is None or time.monotonic() - last > RAISE_AGAIN_SECONDS) and self._raise():
+            if self.kind is None:
+                self.kind = kind
+                self.on_exceeded(self.reason)
+            due = last is None or time.monotonic() - last > RAISE_AGAIN_SECONDS
+            if due and self.raises < self.MAX_RAISES and self._raise():
                 last = time.monotonic()
 
-    def stop(self):
-        """The stage is over: no raise from now on, and a pending one is withdrawn."""
-        with self.lock:
-            self.finished.set()
-            _set_async_exc(self.thread_id, None)
+    def __enter__(self):
+        try:
+            self.begin()
+        except BaseException:
+            self.end()  # a limit hit while arming: nothing may stay armed
+            raise
+        return self
+
+    def __exit__(self, *exc):
+        self.end()
+        return False
+
+    def end(self):
+        """The stage is over: no raise from now on, a pending one withdrawn (idempotent)."""
+        while True:
+            try:
+                with self.lock:
+                    self.finished.set()
+                    _set_async_exc(self.thread_id, None)
+                break
+            except StageLimitExceeded:
+                continue  # raised just before it stopped: the stage is over anyway
+        if self.sink is not None:
+            faulthandler.cancel_dump_traceback_later()
+            self.sink.close()
+            self.sink = None
+        if Watch._active.get(self.thread_id) is self:
+            del Watch._active[self.thread_id]
+        if self.thread.is_alive() and self.thread is not threading.current_thread():
+            self.thread.join()
 
 
-@contextlib.contextmanager
-def limited(limits, on_exceeded=lambda reason: None, traceback_file=None):
-    """Run the block under ``limits``; yields a callable giving the limit hit, or None.
+def limited(limits, on_exceeded=lambda reason: None):
+    """A :class:`Watch` of the calling thread: run the stage in ``with`` it.
 
     Parameters
     ----------
     limits : StageLimits
     on_exceeded : callable
         Called once, from the watchdog thread, with the reason (``"exceeded ..."``).
-    traceback_file : file, optional
-        Where ``faulthandler`` writes the stacks before ending a stuck process
-        (default: ``os.devnull``).
 
-    Raises
-    ------
-    StageLimitExceeded
-        Out of the block, when a limit was hit.
+    Returns
+    -------
+    Watch
+        ``.reason`` once a limit was hit. Out of the ``with``, ``StageLimitExceeded``
+        when the block was stopped. A block that swallowed every raise (USD's module
+        loader or a garbage-collector callback can) and ran to its end raises
+        nothing: read ``.reason``. Make it before the ``with``, so it is at hand
+        even when a limit is hit as the block starts.
     """
-    watch = _Watch(limits, threading.get_ident(), on_exceeded)
-    sink = None
-    if limits.seconds is not None:
-        sink = traceback_file or open(os.devnull, "w")  # noqa: SIM115 - closed below
-        faulthandler.dump_traceback_later(limits.seconds + limits.grace, exit=True, file=sink)
-    watch.thread.start()
-    try:
-        yield lambda: limits.describe(watch.reason) if watch.reason else None
-    finally:
-        while True:
-            try:
-                watch.stop()
-                break
-            except StageLimitExceeded:
-                continue  # raised just before it stopped: the block is over anyway
-        if sink is not None:
-            faulthandler.cancel_dump_traceback_later()
-            if traceback_file is None:
-                sink.close()
-        watch.thread.join()
+    return Watch(limits, threading.get_ident(), on_exceeded)

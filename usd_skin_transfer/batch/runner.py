@@ -167,7 +167,7 @@ def run_batch(paths, *, output_dir=None, workers=None, scheduler=None, report=No
         if not scheduler:
             warm_up()  # its imports run while this process imports Dask
         with engine(workers, scheduler, stage_memory=options.limits.memory, retries=retries,
-                    debug=debug) as running:
+                    quality=options.quality or bool(report_dir), debug=debug) as running:
             if progress is not None:
                 progress.running()
             for k, found in running.run([stages[i] for i in todo], options):

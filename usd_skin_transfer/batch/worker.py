@@ -13,6 +13,7 @@ stage's time and memory limits, every failure turned into a failed
 
 import dataclasses
 import logging
+import sys
 import time
 
 from distributed import WorkerPlugin, get_worker
@@ -38,12 +39,14 @@ class WorkerSetup(WorkerPlugin):
     version : str
         The client's ``usd_skin_transfer.__version__``; a worker with another
         version refuses to run stages (its digests would differ).
+    quality : bool
+        Also import what quality figures and pictures need.
     """
 
     name = "usd-skin-transfer"
 
-    def __init__(self, version):
-        self.version = version
+    def __init__(self, version, quality=False):
+        self.version, self.quality = version, quality
 
     def setup(self, worker):
         from .. import __version__
@@ -51,10 +54,22 @@ class WorkerSetup(WorkerPlugin):
         if __version__ != self.version:
             raise RuntimeError(f"worker {worker.address} has usd_skin_transfer {__version__}, "
                                f"the client {self.version}")
-        # USD, the schema and the numeric core once per process, before the first stage.
-        import usd_skin_transfer.usd.pipeline  # noqa: F401
+        # USD, the schema, the validators and the numeric core once per process, before the
+        # first stage: an import a stage's limit cut short could leave a module half made.
+        import usd_skin_transfer.core.transfer  # noqa: F401
+        from ..usd import diagnostics, pipeline, verification  # noqa: F401
+
+        verification.load_validators()
+        if self.quality:  # --quality, --report-dir: the metrics, the test poses, matplotlib
+            from ..quality import baselines, evaluation, pictures, poses  # noqa: F401
+
+            try:
+                import matplotlib.backends.backend_agg  # noqa: F401 - what pictures draw with
+            except ImportError:
+                pass  # no pictures: each stage logs why
 
         SURFACES.resize(SURFACES_PER_WORKER)
+        sys.unraisablehook = _quiet_limits(sys.unraisablehook)
         package = logging.getLogger(_PACKAGE)
         package.handlers[:] = [outcomes.StageLog(logging.DEBUG)]
         package.setLevel(logging.DEBUG)
@@ -65,6 +80,18 @@ class WorkerSetup(WorkerPlugin):
                 "run workers with one thread each", worker.address, worker.state.nthreads)
 
 
+def _quiet_limits(default):
+    """An unraisable-exception hook that drops a stop raised where Python cannot propagate it.
+
+    A garbage-collector callback running in the stage's thread when the limit hits
+    swallows the raise (it is raised again shortly); printing it would only be noise.
+    """
+    def hook(unraisable):
+        if not isinstance(unraisable.exc_value, StageLimitExceeded):
+            default(unraisable)
+    return hook
+
+
 def _where():
     try:
         return get_worker().address
@@ -73,13 +100,16 @@ def _where():
 
 
 def _announce(spec):
-    """Tell the scheduler a stage hit a limit, in case its worker is ended for it."""
-    def announce(reason):
-        try:
-            get_worker().log_event(LIMIT_TOPIC, {"stage": spec.given, "reason": reason})
-        except ValueError:
-            pass
-    return announce
+    """Tell the scheduler a stage hit a limit, in case its worker is ended for it.
+
+    The worker is looked up here, in the task's thread; the watchdog's thread calls
+    the result (``log_event`` is safe from any thread).
+    """
+    try:
+        worker = get_worker()
+    except ValueError:  # run in-process (tests)
+        return lambda reason: None
+    return lambda reason: worker.log_event(LIMIT_TOPIC, {"stage": spec.given, "reason": reason})
 
 
 def _resolved(limits):
@@ -123,15 +153,21 @@ def run_stage(spec, options):
     """
     start = time.perf_counter()
     report = error = None
-    exceeded = lambda: None  # noqa: E731 - replaced by the watchdog's own
+    watch = limited(_resolved(options.limits), _announce(spec))
     with outcomes.collecting(logging.DEBUG if options.debug else logging.WARNING) as logs:
         try:
-            with limited(_resolved(options.limits), _announce(spec)) as exceeded:
+            with watch:
                 try:
                     report, error = _transfer(spec, options)
                 except Exception as exc:  # noqa: BLE001 - one stage's bug must not end the batch
                     logging.getLogger(__name__).debug("internal error", exc_info=True)
                     error = f"internal error: {type(exc).__name__}: {exc}"
         except StageLimitExceeded:
-            report, error = None, f"{exceeded() or 'exceeded a limit'}; stopped"
+            report, error = None, "stopped"
+        finally:
+            watch.end()  # again, in case the block's own end was cut short
+        if watch.reason:
+            done = report.written if report is not None and error is None else []
+            error = (f"{watch.reason}; it finished anyway, {len(done)} file(s) written" if done
+                     else f"{watch.reason}; stopped")
     return outcomes.outcome(spec, report, time.perf_counter() - start, _where(), error, list(logs))

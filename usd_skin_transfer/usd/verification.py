@@ -131,6 +131,17 @@ def _bind_pose_finding(prim, query, skel_query):
     return None
 
 
+def load_validators():
+    """Import ``pxr.UsdValidation`` and load the validators garments are checked with.
+
+    Done lazily otherwise; a long-lived process (a batch worker) does it once up
+    front, so no stage pays for it or is stopped in the middle of it.
+    """
+    from pxr import UsdValidation
+
+    UsdValidation.ValidationContext(keywords=list(VALIDATION_KEYWORDS))
+
+
 def _validation_findings(stage, paths):
     """UsdValidation errors whose sites are garment prims."""
     from pxr import UsdValidation
