@@ -174,3 +174,24 @@ def test_installed_command_usage_errors_and_both_front_doors(tmp_path):
     assert unreachable.returncode == 1 and "Traceback" not in unreachable.stderr
     assert unreachable.stderr.startswith("usdskintransfer: error: cannot reach the Dask scheduler")
     assert main([str(stages[1])]) == 0          # the single-stage front door, in-process
+
+
+def test_variant_wardrobes_bind_every_selection_and_resume(tmp_path):
+    import variantbuild
+
+    for name in ("a", "b"):
+        (tmp_path / "in" / name).mkdir(parents=True)
+        variantbuild.write_outfit_stage(tmp_path / "in" / name)
+    argv = ["batch", str(tmp_path / "in"), "--workers", "2", "--output-dir", str(tmp_path / "out"),
+            "--report", str(tmp_path / "report.json"), "--quiet"]
+    assert main(argv) == 0
+    data = report_of(tmp_path / "report.json")
+    assert [s["stage"].rsplit(os.sep, 2)[-2:] for s in data["stages"]] == [["a", "character.usda"],
+                                                                          ["b", "character.usda"]]
+    assert {g["status"] for s in data["stages"] for g in s["garments"]} == {"bound"}
+    assert len(data["stages"][0]["garments"]) == 10          # every garment under every selection
+    first = stamps(tmp_path / "out")
+    assert main(argv) == 0
+    assert report_of(tmp_path / "report.json")["counts"] == {"done": 0, "up-to-date": 2, "failed": 0}
+    assert stamps(tmp_path / "out") == first
+    assert main(argv + ["--variants", "selected", "--force"]) == 0

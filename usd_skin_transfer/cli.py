@@ -123,6 +123,7 @@ def _batch_parser():
     parser.add_argument("--quality", action="store_true", help="compute quality metrics into the report")
     parser.add_argument("--dry-run", action="store_true", help="compute and report, write nothing")
     _existing_flags(parser)
+    _variant_flags(parser)
     parser.add_argument("--time-limit", type=float, default=3600.0, metavar="SECONDS",
                         help="per-stage wall time; a stage over it is stopped and reported failed "
                              "(default 3600, 0: none)")

@@ -72,7 +72,8 @@ def batch_limits(seconds, memory, workers=None, scheduler=None):
 def run_command(args, overrides, prog):
     """Run the batch the parsed ``args`` describe; returns the exit status."""
     options = StageOptions(overrides=overrides, on_existing=args.on_existing, force=args.force,
-                           dry_run=args.dry_run, quality=args.quality, limits=args.limits,
+                           dry_run=args.dry_run, quality=args.quality, variants=args.variants,
+                           max_combinations=args.max_combinations, limits=args.limits,
                            debug=args.debug)
     progress = None if args.quiet or args.debug else Progress(0, sys.stderr)
     try:

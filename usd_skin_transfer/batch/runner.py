@@ -44,7 +44,9 @@ def _look(spec, options, progress=None):
         try:
             report, work = pending(spec.path, spec.output, settings=options.settings,
                                    on_existing=options.on_existing, cli_overrides=options.overrides,
-                                   force=options.force, report_dir=spec.report_dir)
+                                   force=options.force, report_dir=spec.report_dir,
+                                   variants=options.variants,
+                                   max_combinations=options.max_combinations)
         except SkinTransferError as exc:
             report, work, error = getattr(exc, "report", None), [], str(exc)
     if work:

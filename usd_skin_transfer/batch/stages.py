@@ -22,6 +22,7 @@ import dataclasses
 import os
 
 from .limits import StageLimits
+from ..usd.combinations import MAX_COMBINATIONS
 from ..usd.stage_files import STAGE_EXTENSIONS, composed_files
 
 #: Extensions a directory scan picks up (packages only when named).
@@ -64,6 +65,8 @@ class StageOptions:
     force: bool = False
     dry_run: bool = False
     quality: bool = False
+    variants: str = "all"
+    max_combinations: int = MAX_COMBINATIONS
     limits: StageLimits = StageLimits()
     debug: bool = False
 

@@ -133,7 +133,9 @@ def _transfer(spec, options):
             report = transfer_stage(spec.path, spec.output, settings=options.settings,
                                     on_existing=options.on_existing, dry_run=options.dry_run,
                                     report_dir=spec.report_dir, quality=options.quality,
-                                    cli_overrides=options.overrides, force=options.force)
+                                    cli_overrides=options.overrides, force=options.force,
+                                    variants=options.variants,
+                                    max_combinations=options.max_combinations)
         return report, None
     except SkinTransferError as exc:
         return getattr(exc, "report", None), str(exc)
