@@ -104,37 +104,9 @@ def _setting_flags(parser):
 
 
 def _batch_parser():
-    parser = argparse.ArgumentParser(
-        prog=f"{PROG} batch", description="Bind the garments of many stages on Dask, each stage "
-        "all or nothing; stages whose bindings are up to date are left alone.")
-    parser.add_argument("paths", nargs="+", metavar="PATH",
-                        help="stage file, or a directory: its root layers, recursively")
-    parser.add_argument("--output-dir", metavar="DIR",
-                        help="one overlay per stage here, under its path relative to the inputs' "
-                             "common folder (default: edit each stage in place)")
-    engine = parser.add_mutually_exclusive_group()
-    engine.add_argument("--workers", type=int, metavar="N",
-                        help="worker processes of the embedded Dask cluster (default: the cores)")
-    engine.add_argument("--scheduler", metavar="ADDRESS",
-                        help="submit to an existing Dask scheduler, e.g. tcp://host:8786")
-    parser.add_argument("--report", metavar="FILE", help="write the batch's JSON report")
-    parser.add_argument("--report-dir", metavar="DIR",
-                        help="write index.html (the review page), report.json and pictures here")
-    parser.add_argument("--quality", action="store_true", help="compute quality metrics into the report")
-    parser.add_argument("--dry-run", action="store_true", help="compute and report, write nothing")
-    _existing_flags(parser)
-    _variant_flags(parser)
-    parser.add_argument("--time-limit", type=float, default=3600.0, metavar="SECONDS",
-                        help="per-stage wall time; a stage over it is stopped and reported failed "
-                             "(default 3600, 0: none)")
-    parser.add_argument("--memory-limit", default="auto", metavar="SIZE",
-                        help="per-stage resident memory of its worker, e.g. 8GiB (default: 90%% of "
-                             "the worker's share of the machine; 0: none)")
-    parser.add_argument("--retries", type=int, default=2, metavar="N",
-                        help="runs after the first of a stage whose worker died (embedded cluster)")
-    _common_flags(parser)
-    _setting_flags(parser)
-    return parser
+    from .batch.command import batch_parser
+
+    return batch_parser(PROG, (_existing_flags, _variant_flags, _common_flags, _setting_flags))
 
 
 def _positive_int(text):
@@ -292,13 +264,9 @@ def _parse(argv):
     if command == "apply-api":
         return command, args, _values(parser, args.set)
     if command == "batch":
-        from .batch.command import batch_limits
+        from .batch.command import parse_limits
 
-        try:
-            args.limits = batch_limits(args.time_limit, args.memory_limit, args.workers,
-                                       args.scheduler)
-        except ValueError as exc:
-            parser.error(str(exc))
+        parse_limits(parser, args)
     return command, args, _overrides(parser, args)
 
 

@@ -1,10 +1,12 @@
-"""``usdskintransfer batch``: the command line's arguments turned into :func:`.runner.run_batch`.
+"""``usdskintransfer batch``: its arguments, and their run through :func:`.runner.run_batch`.
 
-The parser lives with the others in :mod:`usd_skin_transfer.cli`; this module
-turns its limits into :class:`~.limits.StageLimits`, runs the batch with a
-progress line on terminals, and prints one line per failed stage and a total.
+:mod:`usd_skin_transfer.cli` dispatches here with the flag groups every command
+shares; this module adds the batch's own, turns its limits into
+:class:`~.limits.StageLimits`, runs the batch with a progress line on
+terminals, and prints one line per failed stage and a total.
 """
 
+import argparse
 import re
 import sys
 
@@ -67,6 +69,51 @@ def batch_limits(seconds, memory, workers=None, scheduler=None):
             raise ValueError(f"--memory-limit must be at least {MIN_MEMORY // 2**20} MiB (a worker "
                              "process alone holds about 250 MiB), or 0 for none")
     return StageLimits(seconds=seconds or None, memory=share)
+
+
+def batch_parser(prog, shared):
+    """The ``batch`` subcommand's parser; ``shared``: functions adding the common flag groups."""
+    parser = argparse.ArgumentParser(
+        prog=f"{prog} batch", description="Bind the garments of many stages on Dask, each stage "
+        "all or nothing; stages whose bindings are up to date are left alone.")
+    parser.add_argument("paths", nargs="+", metavar="PATH",
+                        help="stage file, or a directory: its root layers, recursively")
+    parser.add_argument("--output-dir", metavar="DIR",
+                        help="one overlay per stage here, under its path relative to the inputs' "
+                             "common folder (default: edit each stage in place)")
+    engine = parser.add_mutually_exclusive_group()
+    engine.add_argument("--workers", type=int, metavar="N",
+                        help="worker processes of the embedded Dask cluster (default: the cores)")
+    engine.add_argument("--scheduler", metavar="ADDRESS",
+                        help="submit to an existing Dask scheduler, e.g. tcp://host:8786")
+    parser.add_argument("--report", metavar="FILE", help="write the batch's JSON report")
+    parser.add_argument("--report-dir", metavar="DIR",
+                        help="write index.html (the review page), report.json and pictures here")
+    parser.add_argument("--quality", action="store_true", help="compute quality metrics into the report")
+    parser.add_argument("--dry-run", action="store_true", help="compute and report, write nothing")
+    parser.add_argument("--time-limit", type=float, default=3600.0, metavar="SECONDS",
+                        help="per-stage wall time; a stage over it is stopped and reported failed "
+                             "(default 3600, 0: none)")
+    parser.add_argument("--memory-limit", default="auto", metavar="SIZE",
+                        help="per-stage resident memory of its worker, e.g. 8GiB (default: 90%% of "
+                             "the worker's share of the machine; 0: none)")
+    parser.add_argument("--retries", type=int, default=2, metavar="N",
+                        help="runs after the first of a stage whose worker died (embedded cluster)")
+    for add in shared:
+        add(parser)
+    return parser
+
+
+def parse_limits(parser, args):
+    """``args.limits`` from ``--time-limit`` / ``--memory-limit``; bad values are usage errors."""
+    if args.workers is not None and args.workers < 1:
+        parser.error("--workers must be at least 1")
+    if args.retries < 0:
+        parser.error("--retries must be >= 0")
+    try:
+        args.limits = batch_limits(args.time_limit, args.memory_limit, args.workers, args.scheduler)
+    except ValueError as exc:
+        parser.error(str(exc))
 
 
 def run_command(args, overrides, prog):
