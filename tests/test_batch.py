@@ -195,3 +195,16 @@ def test_variant_wardrobes_bind_every_selection_and_resume(tmp_path):
     assert report_of(tmp_path / "report.json")["counts"] == {"done": 0, "up-to-date": 2, "failed": 0}
     assert stamps(tmp_path / "out") == first
     assert main(argv + ["--variants", "selected", "--force"]) == 0
+
+
+def test_a_stage_whose_every_worker_dies_is_reported_failed(tmp_path):
+    from usd_skin_transfer.batch.engine import engine
+    from usd_skin_transfer.batch.stages import find_stages
+
+    spec, = find_stages([str(characters(tmp_path, 1)[0])])
+    with engine(1, retries=1) as running:
+        future = running.client.submit(os._exit, 1, pure=False)   # the task ends its worker
+        outcome = running._outcome(future, spec)
+    assert outcome.status == "failed"
+    assert outcome.error == ("every worker that ran it died (2 attempts) (killed, out of memory "
+                             "or crashed)")

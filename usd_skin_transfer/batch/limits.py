@@ -7,6 +7,9 @@ stage's thread (``PyThreadState_SetAsyncExc``): the stage stops at its next
 Python instruction, its in-memory edits are discarded and it is reported
 failed; the worker lives on. A thread replacing files is left to finish first
 (``saving.in_save_section``), so a stage is never cut off between two replaces.
+Python drops what is raised inside a garbage-collector callback, and USD's
+module loader catches it, so the raise is repeated every :data:`POLL_SECONDS`
+while the stage runs on; a stage that hit a limit is failed even if it finished.
 
 Two backstops for a stage stuck inside one long C call, where no Python
 instruction ever runs: a stage still running ``grace`` seconds past its time
