@@ -40,7 +40,7 @@ def _stop(process):
 
 @pytest.fixture
 def cluster(tmp_path):
-    """A ``dask scheduler`` and two single-threaded ``dask worker`` processes on 127.0.0.1."""
+    """A ``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1 (1 and 2 threads)."""
     scheduler_file = tmp_path / "scheduler.json"
     log = open(tmp_path / "cluster.log", "wb")  # noqa: SIM115 - closed below
     processes = [_start([DASK, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
@@ -49,9 +49,9 @@ def cluster(tmp_path):
         deadline = time.monotonic() + 60
         while not scheduler_file.exists() and time.monotonic() < deadline:
             time.sleep(0.1)
-        for name in ("a", "b"):
+        for name, threads in (("a", "1"), ("b", "2")):   # b as started without --nthreads 1
             processes.append(_start([DASK, "worker", "--scheduler-file", str(scheduler_file),
-                                     "--nthreads", "1", "--name", name, "--host", "127.0.0.1",
+                                     "--nthreads", threads, "--name", name, "--host", "127.0.0.1",
                                      "--no-dashboard"], log))
         client = Client(scheduler_file=str(scheduler_file), timeout=60)
         client.wait_for_workers(2, timeout=60)

@@ -15,8 +15,9 @@ Two backstops for a stage stuck inside one long C call, where no Python
 instruction ever runs: a stage still running ``grace`` seconds past its time
 limit makes ``faulthandler`` end the whole process (Dask then runs the task
 again elsewhere, within its bounded retries), and a worker's nanny ends a
-worker that outgrows its own memory limit. Run one thread per worker process:
-the limits measure the process, and ``faulthandler`` keeps one timer.
+worker that outgrows its own memory limit. One stage at a time per process
+(the batch worker makes sure of it): the limits measure the process, and
+``faulthandler`` keeps one timer.
 """
 
 import ctypes

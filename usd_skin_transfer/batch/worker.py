@@ -14,6 +14,7 @@ stage's time and memory limits, every failure turned into a failed
 import dataclasses
 import logging
 import sys
+import threading
 import time
 
 from distributed import WorkerPlugin, get_worker
@@ -27,6 +28,9 @@ from . import outcomes
 LIMIT_TOPIC = "usd-skin-transfer-limits"
 #: Body surfaces a worker keeps.
 SURFACES_PER_WORKER = 8
+#: One stage at a time per process, whatever threads the worker was started with: the
+#: limits measure the process, the body surfaces and USD's diagnostics are shared.
+_ONE_STAGE_AT_A_TIME = threading.Lock()
 
 _PACKAGE = "usd_skin_transfer"
 
@@ -75,9 +79,9 @@ class WorkerSetup(WorkerPlugin):
         package.setLevel(logging.DEBUG)
         package.propagate = False
         if worker.state.nthreads > 1:
-            logging.getLogger(__name__).warning(
-                "worker %s runs %d threads; per-stage limits measure the whole process, "
-                "run workers with one thread each", worker.address, worker.state.nthreads)
+            logging.getLogger(__name__).info(
+                "worker %s has %d threads; it still runs one stage at a time (start it with "
+                "--nthreads 1)", worker.address, worker.state.nthreads)
 
 
 def _quiet_limits(default):
@@ -142,7 +146,7 @@ def _transfer(spec, options):
 
 
 def run_stage(spec, options):
-    """One stage of the batch (the Dask task).
+    """One stage of the batch (the Dask task), one at a time in this process.
 
     Parameters
     ----------
@@ -153,6 +157,11 @@ def run_stage(spec, options):
     -------
     StageOutcome
     """
+    with _ONE_STAGE_AT_A_TIME:
+        return _run_stage(spec, options)
+
+
+def _run_stage(spec, options):
     start = time.perf_counter()
     report = error = None
     watch = limited(_resolved(options.limits), _announce(spec))
