@@ -145,6 +145,7 @@ def run_command(args, overrides, prog):
             print(f"{prog}: error: {outcome.stage}: {outcome.error}", file=sys.stderr)
     if not args.quiet:
         counts = batch.counts()
-        print(f"{prog}: {len(batch.stages)} stages: {counts['done']} done, "
+        noun = "stage" if len(batch.stages) == 1 else "stages"
+        print(f"{prog}: {len(batch.stages)} {noun}: {counts['done']} done, "
               f"{counts['up-to-date']} up to date, {counts['failed']} failed", file=sys.stderr)
     return 0 if batch.ok else 1

@@ -89,6 +89,8 @@ def outcome(spec, report, seconds, where, error=None, logs=()):
         failed = next(g for g in report.garments if g.status == "failed")
         error = f"<{failed.path}>: {failed.reason}"
     if error is not None:
+        # The stage is named in "stage"; a message opening with its absolute path says it twice.
+        error = error.removeprefix(f"{spec.path}: ")
         status = "failed"
     elif written or any(g["status"] in _WORK_STATUSES for g in garments):
         status = "done"
