@@ -113,10 +113,12 @@ def test_triangle_terms_equal_gathered_corner_formulas():
     V = V + np.random.default_rng(3).normal(scale=0.02, size=V.shape)
     P = V[F]
     cot, double_area = laplacian._corner_cotangents(V, F)
-    assert np.array_equal(double_area, np.linalg.norm(np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]), axis=1))
+    cross = np.linalg.norm(np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]), axis=1)
+    assert laplacian.mollification(laplacian._edge_squares(V, F)) == 0.0  # no triangle needs it
+    assert np.allclose(double_area, cross, rtol=1e-12, atol=0)
     for i in range(3):
         a, b = P[:, (i + 1) % 3] - P[:, i], P[:, (i + 2) % 3] - P[:, i]
-        assert np.allclose(cot[:, i], np.einsum("ij,ij->i", a, b) / double_area, rtol=1e-13, atol=0)
+        assert np.allclose(cot[:, i], np.einsum("ij,ij->i", a, b) / cross, rtol=1e-10, atol=1e-12)
 
 
 def test_operator_rows_equal_rows_of_the_full_product():
@@ -307,15 +309,18 @@ def test_weld_map_equals_full_tree_pairs(seed):
 @pytest.mark.parametrize("compiled", [True, False])
 def test_normal_and_triangle_kernels_equal_numpy(compiled):
     from usd_skin_transfer.core import matching
-    from usd_skin_transfer import settings
     V, F = grid_tube(40, 30, 1.0, 2.0, flare=0.6)
-    F = np.vstack([F, [[0, 0, 1]], [[2, 3, 2]]]).astype(np.int64)  # collapsed faces: the clamped branches
+    F = np.vstack([F, [[0, 0, 1]], [[2, 3, 2]]]).astype(np.int64)  # collapsed faces: mollified
     V = V + np.random.default_rng(5).normal(scale=1e-3, size=V.shape)
     run = jit.compiled if compiled else (lambda kernel: kernel)
     N, magnitude = run(geometry_loops.face_normal_sums)(V, F)
     N_np, magnitude_np = matching._face_normal_sums(V, F)
     assert np.array_equal(N, N_np) and np.array_equal(magnitude, magnitude_np)
-    terms = run(geometry_loops.triangle_terms)(V, F, float(settings.TOLERANCES.max_cotangent))
+    sq = run(geometry_loops.edge_squares)(V, F)
+    assert np.array_equal(sq, laplacian._edge_squares(V, F))
+    epsilon = laplacian.mollification(sq)
+    assert epsilon > 0
+    terms = run(geometry_loops.intrinsic_terms)(sq, epsilon)
     numpy_terms = laplacian._triangle_terms(V, F)  # numba is loaded, but this mesh is below the threshold
     assert all(np.array_equal(a, b) for a, b in zip(terms, numpy_terms))
 
@@ -409,7 +414,9 @@ def test_compiled_laplacian_equals_the_sparse_sums(compiled, monkeypatch):
     indptr, indices, data = run(geometry_loops.cotangent_laplacian)(F, cot, len(V))
     got = sp.csr_matrix((data, indices, indptr), shape=expected.shape)
     assert np.array_equal(got.indptr, expected.indptr) and np.array_equal(got.indices, expected.indices)
-    assert np.allclose(got.data, expected.data, rtol=1e-14, atol=1e-14)
+    # The collapsed face's mollified needle has a cotangent ~1e5 on its self-loop, which
+    # cancels on the diagonal: rounding there is relative to it.
+    assert np.allclose(got.data, expected.data, rtol=1e-14, atol=1e-14 * np.abs(cot).max())
 
 
 @pytest.mark.parametrize("compiled", [True, False])

@@ -29,8 +29,10 @@ class Tolerances:
     degenerate_area: float = 1e-14
     #: Floor on Voronoi mass (× mean vertex area) so M⁻¹ stays finite.
     mass_floor: float = 1e-8
-    #: Cotangents are clamped to ±this so slivers cannot blow up L.
-    max_cotangent: float = 1e5
+    #: Edge lengths grow until every triangle's inequality holds with this slack
+    #: (× the mean edge length): Sharp & Crane's intrinsic mollification, which
+    #: keeps the Laplacian negative semi-definite on slivers and collapsed faces.
+    mollify: float = 1e-5
     #: Influences below this are dropped before renormalising (faded in up to twice it).
     weight_floor: float = 0.01
     #: A vertex normal shorter than this fraction of its faces' summed normals is undefined.

@@ -1,8 +1,15 @@
 """Discrete operators of a triangle mesh: cotangent Laplacian and lumped Voronoi mass.
 
-Both are built from the same per-corner cotangents, clamped so zero-area and sliver
-triangles stay finite (the paper's code gets inf/NaN there), and the mass is floored
-so M⁻¹ exists at vertices in no proper triangle.
+Both come from the same per-corner cotangents, computed intrinsically from edge
+lengths after Sharp & Crane's mollification (*A Laplacian for Nonmanifold
+Triangle Meshes*, SGP 2020, §4.5): every edge grows by one ε ≥ 0, the least that
+gives each triangle's inequality a slack of δ = ``TOLERANCES.mollify`` × the mean
+edge length. Every face is then a true triangle, so its stiffness matrix is
+positive semi-definite and so is −L, on any mesh: slivers, needles, zero-area and
+collinear faces, non-manifold edges and duplicated faces included; and every
+point in a face has a positive area. With λ ≥ 0 and that mass, Q = −λL + L M̃⁻¹ L
+is positive definite on every region that touches a fixed row. A mesh whose
+triangles all have that slack keeps its lengths (ε = 0).
 """
 
 import numpy as np
@@ -14,7 +21,7 @@ from ..settings import TOLERANCES
 
 
 def _corner_cotangents(V, F):
-    """Cotangent of each triangle corner, clamped so slivers stay finite.
+    """Cotangent of each triangle corner, of the mollified triangles.
 
     Parameters
     ----------
@@ -26,50 +33,79 @@ def _corner_cotangents(V, F):
     cot : (m,3) float64 array
         ``cot[f, i]`` is the cotangent of the angle at corner ``i`` of face ``f``.
     double_area : (m,) float64 array
-        Twice the triangle areas.
+        Twice the (mollified) triangle areas.
     """
     cot, double_area, _ = _triangle_terms(V, F)
     return cot.T, double_area
 
 
 def _triangle_terms(V, F):
-    """Corner cotangents (3,m), twice the areas (m,) and squared edges (3,m).
+    """Corner cotangents (3,m), twice the areas (m,) and squared edges (3,m), mollified.
 
-    ``sq[i]`` is the edge opposite corner ``i``. Coordinates are gathered corner
-    by corner into contiguous (m,) rows: the same arithmetic as on ``V[F]``
-    (m,3,3), without its strided length-3 reductions.
+    ``sq[i]`` is the edge opposite corner ``i``.
     """
-    if jit.worth_it(len(F)):
-        terms = jit.compiled(geometry_loops.triangle_terms)
-        return terms(np.ascontiguousarray(V, dtype=np.float64), np.ascontiguousarray(F, dtype=np.int64),
-                     float(TOLERANCES.max_cotangent))
+    F = np.ascontiguousarray(F, dtype=np.int64)
+    compiled = jit.worth_it(len(F))
+    if compiled:
+        sq = jit.compiled(geometry_loops.edge_squares)(np.ascontiguousarray(V, dtype=np.float64), F)
+    else:
+        sq = _edge_squares(V, F)
+    epsilon = mollification(sq)
+    if compiled:
+        return jit.compiled(geometry_loops.intrinsic_terms)(sq, epsilon)
+    return _intrinsic_terms(sq, epsilon)
+
+
+def _edge_squares(V, F):
+    """(3,m) squared length of the edge opposite each corner, from contiguous coordinate rows."""
     corner = [[np.ascontiguousarray(V[:, d])[F[:, i]] for d in range(3)] for i in range(3)]
-
-    def diff(i, j):  # corner i minus corner j, per coordinate
-        return [corner[i][d] - corner[j][d] for d in range(3)]
-
-    a, b = diff(1, 0), diff(2, 0)
-    cross = [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-    double_area = np.sqrt(cross[0] * cross[0] + cross[1] * cross[1] + cross[2] * cross[2])
     sq = np.empty((3, len(F)))
     for i in range(3):
-        e = diff((i + 2) % 3, (i + 1) % 3)
-        sq[i] = e[0] ** 2 + e[1] ** 2 + e[2] ** 2
-    # Floor the area by the edge lengths so a zero-area triangle gives a large
-    # but finite cotangent instead of inf/NaN (the paper's code breaks there).
-    floor = np.maximum(np.maximum(sq[0], sq[1]), sq[2]) / TOLERANCES.max_cotangent
-    safe_area = np.maximum(double_area, np.maximum(floor, np.finfo(float).tiny))
-    cot = np.empty((3, len(F)))
+        p, q = corner[(i + 2) % 3], corner[(i + 1) % 3]
+        sq[i] = (p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 + (p[2] - q[2]) ** 2
+    return sq
+
+
+def mollification(sq):
+    """ε added to every edge length so each triangle's inequality holds with slack δ.
+
+    Parameters
+    ----------
+    sq : (3,m) float64 array
+        Squared edge lengths, one column per triangle.
+
+    Returns
+    -------
+    float
+        ``max(0, δ − min slack)``, δ = ``TOLERANCES.mollify`` × the mean edge
+        length (1 when every edge has length zero), the slack of edge i being
+        l_j + l_k − l_i.
+    """
+    if sq.shape[1] == 0:
+        return 0.0
+    length = np.sqrt(sq)
+    mean = float(length.mean())
+    delta = TOLERANCES.mollify * (mean if mean > 0 else 1.0)
+    slack = float((length.sum(axis=0) - 2.0 * length.max(axis=0)).min())
+    return max(0.0, delta - slack)
+
+
+def _intrinsic_terms(sq, epsilon):
+    """Cotangents (law of cosines) and twice the areas (Heron) of the lengthened triangles."""
+    if epsilon > 0:
+        sq = (np.sqrt(sq) + epsilon) ** 2
+    c, b, a = np.sort(np.sqrt(sq), axis=0)
+    # Heron in the order that stays accurate for needles (Kahan): a >= b >= c.
+    heron = (a + (b + c)) * (c - (a - b)) * (c + (a - b)) * (a + (b - c))
+    double_area = 0.5 * np.sqrt(np.maximum(heron, 0.0))
+    cot = np.empty_like(sq)
     for i in range(3):
-        a, b = diff((i + 1) % 3, i), diff((i + 2) % 3, i)
-        # (x + z) + y: the pairing np.einsum used for this before (bit-identical here).
-        cot[i] = ((a[0] * b[0] + a[2] * b[2]) + a[1] * b[1]) / safe_area
-    np.clip(cot, -TOLERANCES.max_cotangent, TOLERANCES.max_cotangent, out=cot)
+        cot[i] = (sq[(i + 1) % 3] + sq[(i + 2) % 3] - sq[i]) / (2.0 * double_area)
     return cot, double_area, sq
 
 
 def cotangent_laplacian(V, F):
-    """Cotangent Laplacian, negative semi-definite, robust to degenerate triangles.
+    """Cotangent Laplacian of the mollified triangles, negative semi-definite on any mesh.
 
     Parameters
     ----------

@@ -47,48 +47,67 @@ def face_normal_sums(V, F):  # pragma: no cover - compiled
     return N, magnitude
 
 
-def triangle_terms(V, F, max_cotangent):  # pragma: no cover - compiled
-    """``laplacian._triangle_terms`` in one pass.
+def edge_squares(V, F):  # pragma: no cover - compiled
+    """``laplacian._edge_squares``: squared length of the edge opposite each corner.
 
     Parameters
     ----------
     V : (n,3) float64 array
     F : (m,3) int64 array
-    max_cotangent : float
 
     Returns
     -------
-    cot : (3,m) float64 array, clamped corner cotangents
-    double_area : (m,) float64 array
-    sq : (3,m) float64 array, squared edge opposite each corner
+    sq : (3,m) float64 array, ``sq[i, f]`` for the edge opposite corner i of face f
     """
     m = F.shape[0]
-    cot = np.empty((3, m))
-    double_area = np.empty(m)
     sq = np.empty((3, m))
-    tiny = np.finfo(np.float64).tiny
-    P = np.empty((3, 3))
     for f in range(m):
         for i in range(3):
-            for d in range(3):
-                P[i, d] = V[F[f, i], d]
-        a0, a1, a2 = P[1, 0] - P[0, 0], P[1, 1] - P[0, 1], P[1, 2] - P[0, 2]
-        b0, b1, b2 = P[2, 0] - P[0, 0], P[2, 1] - P[0, 1], P[2, 2] - P[0, 2]
-        x, y, z = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
-        double_area[f] = np.sqrt(x * x + y * y + z * z)
-        for i in range(3):
-            p, q = (i + 2) % 3, (i + 1) % 3
-            e0, e1, e2 = P[p, 0] - P[q, 0], P[p, 1] - P[q, 1], P[p, 2] - P[q, 2]
+            p, q = F[f, (i + 2) % 3], F[f, (i + 1) % 3]
+            e0, e1, e2 = V[p, 0] - V[q, 0], V[p, 1] - V[q, 1], V[p, 2] - V[q, 2]
             sq[i, f] = e0 * e0 + e1 * e1 + e2 * e2
-        floor = max(max(sq[0, f], sq[1, f]), sq[2, f]) / max_cotangent
-        safe_area = max(double_area[f], max(floor, tiny))
+    return sq
+
+
+def intrinsic_terms(sq, epsilon):  # pragma: no cover - compiled
+    """``laplacian._intrinsic_terms``: cotangents and areas of the lengthened edges.
+
+    Parameters
+    ----------
+    sq : (3,m) float64 array, squared edge lengths
+    epsilon : float, added to every edge length (0: lengths kept)
+
+    Returns
+    -------
+    cot : (3,m) float64 array, corner cotangents
+    double_area : (m,) float64 array
+    sq : (3,m) float64 array, squared lengthened edges
+    """
+    m = sq.shape[1]
+    cot = np.empty((3, m))
+    double_area = np.empty(m)
+    out = np.empty((3, m))
+    for f in range(m):
+        if epsilon > 0:
+            for i in range(3):
+                length = np.sqrt(sq[i, f]) + epsilon
+                out[i, f] = length * length
+        else:
+            for i in range(3):
+                out[i, f] = sq[i, f]
+        a, b, c = np.sqrt(out[0, f]), np.sqrt(out[1, f]), np.sqrt(out[2, f])
+        if a < b:
+            a, b = b, a
+        if b < c:
+            b, c = c, b
+        if a < b:
+            a, b = b, a
+        heron = (a + (b + c)) * (c - (a - b)) * (c + (a - b)) * (a + (b - c))
+        double_area[f] = 0.5 * np.sqrt(max(heron, 0.0))
         for i in range(3):
-            p, q = (i + 1) % 3, (i + 2) % 3
-            a0, a1, a2 = P[p, 0] - P[i, 0], P[p, 1] - P[i, 1], P[p, 2] - P[i, 2]
-            b0, b1, b2 = P[q, 0] - P[i, 0], P[q, 1] - P[i, 1], P[q, 2] - P[i, 2]
-            value = ((a0 * b0 + a2 * b2) + a1 * b1) / safe_area
-            cot[i, f] = min(max(value, -max_cotangent), max_cotangent)
-    return cot, double_area, sq
+            j, k = (i + 1) % 3, (i + 2) % 3
+            cot[i, f] = (out[j, f] + out[k, f] - out[i, f]) / (2.0 * double_area[f])
+    return cot, double_area, out
 
 
 def cotangent_laplacian(F, cot, n):  # pragma: no cover - compiled

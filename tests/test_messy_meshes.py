@@ -1,0 +1,94 @@
+"""No valid garment is refused: meshes as real assets send them bind with valid weights.
+
+The Laplacian is negative semi-definite by construction (mollified intrinsic
+cotangents), so every inpainting region that touches a fixed row is solvable;
+these tests check that on generated messy meshes, end to end and operator by
+operator. Invalid input (NaN, indices out of range) stays a clear error.
+"""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from meshes import body_weights, grid_tube
+from messy_meshes import DEFECTS, messy_garment, zero_area_faces
+from usd_skin_transfer import TransferSettings, transfer_weights
+from usd_skin_transfer.core import BodySurface, inpainting, laplacian
+from usd_skin_transfer.errors import InputError
+
+BODY_V, BODY_F = grid_tube(24, 24, 0.15, 1.0)
+BODY = BodySurface(BODY_V, BODY_F, body_weights(BODY_V))
+
+defect_lists = st.lists(st.sampled_from(DEFECTS), min_size=1, max_size=5)
+
+
+def assert_binds(result, n):
+    W = result.weights
+    assert W.shape[0] == n and np.all(np.isfinite(W)) and W.min() >= 0
+    assert np.allclose(W.sum(axis=1), 1.0, atol=1e-9)  # no point without weights
+    assert (W > 0).sum(axis=1).max() <= result.max_influences
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1), defects=defect_lists, solver=st.sampled_from(["auto", "scipy"]))
+def test_messy_garments_bind_validly(seed, defects, solver):
+    V, F = messy_garment(seed, defects)
+    assert_binds(transfer_weights(None, None, None, V, F, TransferSettings(solver=solver), body=BODY), len(V))
+
+
+@pytest.mark.parametrize("defect", DEFECTS, ids=lambda d: d.__name__)
+def test_each_defect_alone_binds_validly(defect):
+    for seed in range(5):
+        V, F = messy_garment(seed, [defect])
+        assert_binds(transfer_weights(None, None, None, V, F, body=BODY), len(V))
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), defects=defect_lists)
+def test_laplacian_is_negative_semidefinite_and_every_face_point_has_area(seed, defects):
+    V, F = messy_garment(seed, defects)
+    L, mass = laplacian.laplacian_and_mass(V, F)
+    eigenvalues = np.linalg.eigvalsh(L.toarray())
+    assert eigenvalues.max() <= 1e-9 * max(1.0, -eigenvalues.min())
+    assert np.allclose(np.asarray(L.sum(axis=1)).ravel(), 0.0, atol=1e-9 * abs(L).max())
+    in_face = np.zeros(len(V), dtype=bool)
+    in_face[F.ravel()] = True
+    assert np.all(mass[in_face] > 0)
+
+
+def test_every_mollified_triangle_is_a_true_triangle():
+    # cot A cot B + cot B cot C + cot C cot A = 1 for any triangle: the identity
+    # that makes its stiffness matrix positive semi-definite.
+    V, F = messy_garment(7, [zero_area_faces, zero_area_faces])
+    F = np.vstack([F, [[0, 1, 0]]])  # and a face collapsed onto an edge
+    cot, double_area, _ = laplacian._triangle_terms(V, F)
+    assert np.all(double_area > 0) and np.all(np.isfinite(cot))
+    identity = cot[0] * cot[1] + cot[1] * cot[2] + cot[2] * cot[0]
+    assert np.allclose(identity, 1.0, rtol=1e-6)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), defects=defect_lists)
+def test_every_region_touching_a_fixed_row_has_a_positive_definite_system(seed, defects):
+    V, F = messy_garment(seed, defects)
+    rng = np.random.default_rng(seed)
+    Q = inpainting.inpainting_operator(V, F, 300.0).toarray()
+    fixed = rng.random(len(V)) < 0.3
+    unknown = np.flatnonzero(~fixed)
+    count, labels = sp.csgraph.connected_components(sp.csr_matrix(Q[np.ix_(unknown, unknown)]), directed=False)
+    touches = np.abs(Q[np.ix_(unknown, np.flatnonzero(fixed))]).sum(axis=1) > 0
+    for region in range(count):
+        rows = unknown[labels == region]
+        if touches[labels == region].any():
+            np.linalg.cholesky(Q[np.ix_(rows, rows)])  # raises LinAlgError if not positive definite
+
+
+@pytest.mark.parametrize("break_it, message", [
+    (lambda V, F: (np.where(np.arange(len(V))[:, None] == 3, np.nan, V), F), "NaN"),
+    (lambda V, F: (V, np.vstack([F, [[0, 1, len(V)]]])), "out of range"),
+])
+def test_invalid_garments_stay_a_clear_error(break_it, message):
+    V, F = break_it(*messy_garment(1, [zero_area_faces]))
+    with pytest.raises(InputError, match=message):
+        transfer_weights(None, None, None, V, F, body=BODY)
