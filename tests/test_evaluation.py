@@ -138,6 +138,43 @@ def test_plain_method_reports_an_unmatched_island():
     assert weights is None and info["failure"]
 
 
+def test_anchored_plain_method_anchors_the_piece_with_no_match():
+    P, F, W, _ = bent_limb()
+    G = P + 0.001 * vertex_normals(P, F)
+    far = P + np.array([3.0, 0.0, 0.0])                    # a second piece, far from the body
+    V, faces = np.vstack([G, far]), np.vstack([F, F + len(P)])
+    weights, info = baselines.anchored_plain_weights(V, faces, P, F, W)
+    assert info["failure"] is None and np.allclose(weights.sum(axis=1), 1.0)
+    anchored = info["matched"][len(P):]
+    assert anchored.sum() == int(np.ceil(baselines.ANCHOR_FRACTION * len(P)))
+    # the anchors are the far piece's points nearest the body: its inner side (smallest x)
+    assert far[anchored, 0].max() <= far[~anchored, 0].min() + 1e-12
+    matched_plain, _ = baselines.plain_method_weights(G, F, P, F, W)
+    on_body, _ = baselines.anchored_plain_weights(G, F, P, F, W)
+    assert np.allclose(on_body, matched_plain)             # every piece matched: the plain method
+
+
+def test_anchored_plain_method_gives_points_in_no_face_their_closest_weights():
+    P, F, W, _ = bent_limb()
+    G = np.vstack([P + 0.001 * vertex_normals(P, F), P[:1] + 0.002])
+    weights, info = baselines.anchored_plain_weights(G, F, P, F, W)
+    assert info["matched"][-1] and np.allclose(weights[-1], W[0], atol=1e-3)
+
+
+def test_top_influences_equals_a_loop_over_rows():
+    rng = np.random.default_rng(4)
+    W = rng.random((50, 7)) - 0.1                          # some negative overshoot
+    W[3] = -0.2                                            # a row with nothing positive
+    W[3, 5] = -0.1
+    got = baselines.top_influences(W, 3)
+    for row, out in zip(W, got):
+        kept = np.clip(row, 0, None)
+        kept[np.argsort(-kept, kind="stable")[3:]] = 0
+        expected = kept / kept.sum() if kept.sum() > 0 else np.eye(7)[np.argmax(row)]
+        assert np.allclose(out, expected)
+    assert np.allclose(baselines.top_influences(W, 0).sum(axis=1), 1) and baselines.top_influences(None, 3) is None
+
+
 def test_stretch_of_a_collapsing_edge_is_infinite():
     P, F, W, poses = bent_limb()
     zero = np.zeros_like(W)

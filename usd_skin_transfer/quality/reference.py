@@ -36,11 +36,8 @@ from .reference_matching import (
     DISTANCE_RATIO,
     as_dense,
     as_mesh,
-    interpolate_barycentric,
-    reference_closest_point,
     reference_distance,
     reference_match,
-    reference_match_test,
 )
 
 #: The sample's number of smoothing sweeps and blend factor.
@@ -216,7 +213,6 @@ def reference_transfer(V_body, F_body, W_body, V_garment, F_garment, *,
 
 
 __all__ = [
-    "interpolate_barycentric", "reference_closest_point", "reference_distance",
-    "reference_inpaint", "reference_match", "reference_match_test", "reference_quadratic",
-    "reference_smooth", "reference_smoothing_region", "reference_transfer",
+    "reference_inpaint", "reference_quadratic", "reference_smooth", "reference_smoothing_region",
+    "reference_transfer",
 ]
