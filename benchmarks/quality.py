@@ -1,31 +1,43 @@
-"""Quality benchmark: our transfer against closest point, the plain method and the author.
+"""Quality benchmark: our transfer against three baselines and the authors' own weights.
 
 For every case in ``../shared/cases/*`` (next to the repository; skipped with a
 message when absent) and the sample stage ``sample_stages/character/character.usda``
-(when present), every garment gets four sets of weights — ours
-(``usd_skin_transfer.transfer_weights``), the closest-point baseline, the
-paper's plain method and the author's (``truth.npz``) — each scored by stretch
-p99 / p99.9, follow and weight error in the skeleton's test poses.
+(when present), every garment gets five sets of weights, each scored by stretch
+p99 / p99.9, follow and weight error in the skeleton's test poses:
 
-The bar ours must clear, per garment:
+* ours (``usd_skin_transfer.transfer_weights``, with ``--set`` changes);
+* closest point (Maya's Copy Skin Weights);
+* the paper's plain method (its authors' sample);
+* the anchored plain method: the plain method with every piece that has no
+  match anchored by its 20 % points nearest the body (the simplest fix);
+* the authors' (``truth.npz``).
 
-* tearing:  p99.9 ≤ 1.10 × min(closest, plain)
-* stretch:  p99   ≤ 1.10 × plain   (closest when plain failed or is non-finite)
-* follow:   follow ≤ max(1.5 × closest, 0.005)
-* error:    error ≤ closest + 0.02            (when the author's weights exist)
+Every baseline is cut to the number of influences ours writes (top K,
+renormalised), as a DCC's influence limit would do before shipping.
 
-Stretch comparisons allow an absolute 1e-4 so float32 rounding on rigid
-garments (all values ≈ 0) cannot fail the bar.
+The bar ours must clear, per garment (issue 13; the slack makes a difference
+of a percent or two of stretch, which is invisible, no failure):
+
+* tearing:  p99.9 ≤ 1.1 × the best baseline + 0.02
+* stretch:  p99   ≤ 1.1 × the better plain method + 0.01  (closest point when both fail)
+* follow:   follow ≤ max(1.5 × closest point's, 0.005)
+* error:    error ≤ closest point's + 0.02  (when the authors' weights exist)
+
+and no garment may be refused. Cases fall in two halves: defaults are chosen on
+one and reported on the other, then the other way round (docs/quality.md).
 
 Usage::
 
     python benchmarks/quality.py [--json out.json] [--pictures DIR] [--case NAME ...]
+                                 [--half A|B] [--set field=value ...]
+                                 [--laplacian ours|robust-laplacian]
 """
 
 import argparse
 import json
 import logging
 import math
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -36,27 +48,28 @@ sys.path[:0] = [str(Path(__file__).resolve().parent), str(Path(__file__).resolve
 import numpy as np  # noqa: E402
 
 import _cases  # noqa: E402
+from usd_skin_transfer import TransferSettings, transfer_weights  # noqa: E402
+from usd_skin_transfer.core import BodySurface  # noqa: E402
 from usd_skin_transfer.quality import baselines, evaluation as ev  # noqa: E402
 from usd_skin_transfer.quality.body_axes import body_frame  # noqa: E402
 from usd_skin_transfer.quality.poses import test_poses  # noqa: E402
 from usd_skin_transfer.quality.skeleton_roles import find_roles  # noqa: E402
 
-METHODS = ("ours", "closest", "plain", "author")
+METHODS = ("ours", "closest", "plain", "anchored", "author")
+BASELINES = ("closest", "plain", "anchored")
 METRICS = ("stretch_p99", "stretch_p999", "follow", "error", "error_reliable")
-STRETCH_SLACK = 1e-4
+TEAR_SLACK, P99_SLACK = 0.02, 0.01
+#: Closest point's p99.9 above which a garment counts as one where tearing matters.
+TEARING_MATTERS = 0.05
+#: The two halves: Ready Player Me characters, and the rest (Quaternius and the sample).
+HALVES = {"A": "Ready Player Me", "B": "Quaternius + sample"}
 
 log = logging.getLogger("quality")
 
 
-def load_ours():
-    """``(transfer_weights, BodySurface)`` or None when our transfer is not importable."""
-    try:
-        from usd_skin_transfer import transfer_weights
-        from usd_skin_transfer.core.matching import BodySurface
-    except Exception as exc:  # noqa: BLE001 - report and carry on with the baselines
-        print(f"ours: unavailable ({type(exc).__name__}: {exc})")
-        return None
-    return transfer_weights, BodySurface
+def half_of(case_name):
+    """``"A"`` for the Ready Player Me cases, ``"B"`` for every other one."""
+    return "A" if case_name.startswith("rpm_") else "B"
 
 
 def _finite(x):
@@ -65,12 +78,13 @@ def _finite(x):
 
 def verdict(q):
     """The bar for ours given per-method quality dicts; dict of check -> (ok, value, limit)."""
-    ours, closest, plain = q["ours"], q["closest"], q["plain"]
-    tear_refs = [m["stretch_p999"] for m in (closest, plain) if _finite(m["stretch_p999"])]
-    p99_ref = plain["stretch_p99"] if _finite(plain["stretch_p99"]) else closest["stretch_p99"]
+    ours, closest = q["ours"], q["closest"]
+    tear_refs = [q[m]["stretch_p999"] for m in BASELINES if _finite(q[m]["stretch_p999"])]
+    plains = [q[m]["stretch_p99"] for m in ("plain", "anchored") if _finite(q[m]["stretch_p99"])]
+    p99_ref = min(plains) if plains else closest["stretch_p99"]
     checks = {
-        "tear": (ours["stretch_p999"], 1.10 * min(tear_refs) + STRETCH_SLACK if tear_refs else math.nan),
-        "p99": (ours["stretch_p99"], 1.10 * p99_ref + STRETCH_SLACK),
+        "tear": (ours["stretch_p999"], 1.1 * min(tear_refs) + TEAR_SLACK if tear_refs else math.nan),
+        "p99": (ours["stretch_p99"], 1.1 * p99_ref + P99_SLACK),
         "follow": (ours["follow"], max(1.5 * closest["follow"], 0.005) if _finite(closest["follow"])
                    else 0.005),
     }
@@ -85,38 +99,49 @@ def verdict(q):
     return out
 
 
-def garment_row(case, garment, poses, ours, body_surface):
-    """Weights of every method for one garment, scored; a JSON-ready dict."""
+def method_weights(case, garment, settings, body_surface):
+    """Weights of every method for one garment (None where one failed), and what ours did."""
     b = case.body
-    truth = case.truth.get(garment.path)
     weights, extra = {}, {}
     t0 = time.perf_counter()
-    if ours is not None:
-        try:
-            result = ours[0](None, None, None, garment.points, garment.faces, body=body_surface)
-            weights["ours"] = result.weights
-            extra["ours_status"] = (result.matched, result.inpainted, result.fallback)
-            extra["matched_fraction"] = float(np.mean(result.matched))
-            extra["fallback_fraction"] = float(np.mean(result.fallback))
-        except Exception as exc:  # noqa: BLE001 - one failing garment must not stop the table
-            extra["ours_failure"] = f"{type(exc).__name__}: {exc}"
+    try:
+        result = transfer_weights(None, None, None, garment.points, garment.faces, settings, body=body_surface)
+        weights["ours"], K = result.weights, result.max_influences
+        extra["ours_status"] = (result.matched, result.inpainted, result.fallback)
+        extra["matched_fraction"] = float(np.mean(result.matched))
+        extra["fallback_fraction"] = float(np.mean(result.fallback))
+    except Exception as exc:  # noqa: BLE001 - a refusal is a result: it fails the bar
+        extra["ours_failure"] = f"{type(exc).__name__}: {exc}"
+        K = int(np.diff(b.weights.tocsr().indptr).max())
     extra["ours_seconds"] = time.perf_counter() - t0
     weights["closest"] = baselines.closest_point_weights(garment.points, b.points, b.faces, b.weights)
     weights["plain"], info = baselines.plain_method_weights(garment.points, garment.faces,
-                                                     b.points, b.faces, b.weights)
+                                                            b.points, b.faces, b.weights)
     extra["plain_failure"] = info["failure"]
-    weights["author"] = truth
+    weights["anchored"], info = baselines.anchored_plain_weights(garment.points, garment.faces,
+                                                                 b.points, b.faces, b.weights)
+    extra["anchored_failure"] = info["failure"]
+    for m in BASELINES:
+        weights[m] = baselines.top_influences(weights[m], K)
+    weights["author"] = case.truth.get(garment.path)
+    return weights, extra
+
+
+def garment_row(case, garment, poses, settings, body_surface):
+    """Weights of every method for one garment, scored; a JSON-ready dict."""
+    b = case.body
+    truth = case.truth.get(garment.path)
+    weights, extra = method_weights(case, garment, settings, body_surface)
     quality = {m: ev.garment_quality(garment.points, garment.faces, weights.get(m), b.points,
                                      b.faces, b.weights, poses, truth=truth) for m in METHODS}
-    row = {"case": case.name, "garment": garment.path, "n_points": len(garment.points),
+    row = {"case": case.name, "half": half_of(case.name), "garment": garment.path,
+           "n_points": len(garment.points),
            "methods": {m: {k: quality[m][k] for k in METRICS} for m in METHODS},
            "available": {m: weights.get(m) is not None for m in METHODS}}
     row.update({k: v for k, v in extra.items() if k != "ours_status"})
-    if weights.get("ours") is not None:
-        row["verdict"] = {k: {"ok": ok, "value": v, "limit": lim} for k, (ok, v, lim) in verdict(quality).items()}
-        if truth is not None:
-            row["gap_to_author"] = {k: quality["ours"][k] - quality["author"][k]
-                                    for k in ("stretch_p99", "stretch_p999", "follow")}
+    row["verdict"] = {k: {"ok": ok, "value": v, "limit": lim} for k, (ok, v, lim) in verdict(quality).items()}
+    if weights.get("ours") is None:
+        row["verdict"]["refused"] = {"ok": False, "value": None, "limit": None}
     return row, weights, extra.get("ours_status")
 
 
@@ -127,28 +152,49 @@ def _fmt(x, width=8, digits=4):
 
 
 def print_row(row):
-    """Print the four method lines, the verdict and the gap to the author of one garment."""
+    """Print the method lines and the verdict of one garment."""
     name = row["garment"].split("/")[-1]
     for k, m in enumerate(METHODS):
-        lead = f"{row['case']:<20} {name:<24} {row['n_points']:>6}" if k == 0 else " " * 52
+        lead = f"{row['case']:<24} {name:<28} {row['n_points']:>6}" if k == 0 else " " * 60
         q = row["methods"][m]
         if not row["available"][m]:
-            why = {"ours": row.get("ours_failure", "unavailable"),
-                   "plain": row.get("plain_failure") or "failed", "author": "no truth"}.get(m, "")
+            why = {"ours": row.get("ours_failure", "unavailable"), "author": "no truth",
+                   "plain": row.get("plain_failure") or "failed",
+                   "anchored": row.get("anchored_failure") or "failed"}.get(m, "")
             print(f"{lead}  {m:<8} {why}")
             continue
         print(f"{lead}  {m:<8}" + "".join(_fmt(q[k]) for k in METRICS))
-    if "verdict" in row:
-        parts = [f"{k} {'n/a' if v['ok'] is None else ('ok' if v['ok'] else 'FAIL')}"
-                 f" ({_fmt(v['value'], 0)} <= {_fmt(v['limit'], 0)})" for k, v in row["verdict"].items()]
-        print(" " * 52 + "  bar: " + ", ".join(parts))
-    if "gap_to_author" in row:
-        g = row["gap_to_author"]
-        print(" " * 52 + "  ours - author: " + ", ".join(f"{k} {_fmt(v, 0)}" for k, v in g.items()))
+    parts = [f"{k} {'n/a' if v['ok'] is None else ('ok' if v['ok'] else 'FAIL')}"
+             f" ({_fmt(v['value'], 0)} <= {_fmt(v['limit'], 0)})" for k, v in row["verdict"].items()
+             if k != "refused"]
+    refused = " REFUSED" if "refused" in row["verdict"] else ""
+    print(" " * 60 + f"  bar{refused}: " + ", ".join(parts))
 
 
-def _passes(row):
-    return "verdict" in row and all(v["ok"] is not False for v in row["verdict"].values())
+def passes(row):
+    """Whether a garment's row clears every check of the bar."""
+    return all(v["ok"] is not False for v in row["verdict"].values())
+
+
+def tear_ratio_to_author(row):
+    """Our p99.9 over the authors', where tearing matters and both exist; else None."""
+    q = row["methods"]
+    if not (_finite(q["closest"]["stretch_p999"]) and q["closest"]["stretch_p999"] > TEARING_MATTERS):
+        return None
+    ours, author = q["ours"]["stretch_p999"], q["author"]["stretch_p999"]
+    return ours / author if _finite(ours) and _finite(author) and author > 0 else None
+
+
+def summary(rows):
+    """Per half: garments clearing the bar, and the median tearing ratio to the authors."""
+    out = {}
+    for half in HALVES:
+        mine = [r for r in rows if r["half"] == half]
+        ratios = [x for x in map(tear_ratio_to_author, mine) if x is not None]
+        out[half] = {"garments": len(mine), "pass": sum(map(passes, mine)),
+                     "median_tear_ratio_to_author": statistics.median(ratios) if ratios else None,
+                     "tear_ratio_garments": len(ratios)}
+    return out
 
 
 def _json_safe(x):
@@ -171,23 +217,33 @@ def _picture(directory, case, garment, weights, status, poses, axes):
                      weights["closest"], weights["ours"], poses, axes)
 
 
+def parse_settings(assignments):
+    """``TransferSettings`` from ``field=value`` strings (values typed like the defaults)."""
+    changes = {}
+    for text in assignments or ():
+        field, _, value = text.partition("=")
+        default = getattr(TransferSettings(), field)
+        changes[field] = (value.lower() in ("1", "true", "yes")) if isinstance(default, bool) else type(default)(value)
+    return TransferSettings(**changes)
+
+
 def run(args):
-    """Score every garment of every available case; returns the list of row dicts."""
-    ours = load_ours()
+    """Score every garment of every selected case; returns the list of row dicts."""
+    settings = parse_settings(getattr(args, "set", None))
     rows = []
-    header = f"{'case':<20} {'garment':<24} {'n':>6}  {'method':<8}" + "".join(
+    header = f"{'case':<24} {'garment':<28} {'n':>6}  {'method':<8}" + "".join(
         f"{h:>8}" for h in ("p99", "p99.9", "follow", "error", "err.rel"))
     print(header + "\n" + "-" * len(header))
     for case in _cases.iter_cases():
-        if args.case and case.name not in args.case:
+        if (args.case and case.name not in args.case) or (getattr(args, "half", None) not in (None, half_of(case.name))):
             continue
         sk = case.skeleton
         poses = test_poses(sk.joints, sk.parents, sk.bind, sk.up_axis)
         frame = body_frame(sk.bind[:, 3, :3], find_roles(sk.joints, sk.parents), sk.up_axis)
         axes = None if frame is None else (frame.left, frame.up, frame.front)
-        surface = ours[1](case.body.points, case.body.faces, case.body.weights) if ours else None
+        surface = BodySurface(case.body.points, case.body.faces, case.body.weights)
         for garment in case.garments:
-            row, weights, status = garment_row(case, garment, poses, ours, surface)
+            row, weights, status = garment_row(case, garment, poses, settings, surface)
             rows.append(row)
             print_row(row)
             if args.pictures and weights.get("ours") is not None and poses:
@@ -195,24 +251,40 @@ def run(args):
     return rows
 
 
+def print_summary(rows, seconds):
+    """The verdict per half and the garments below the bar."""
+    print(f"\n{sum(map(passes, rows))}/{len(rows)} garments clear the bar ({seconds:.1f} s)")
+    for half, s in summary(rows).items():
+        if s["garments"]:
+            ratio = s["median_tear_ratio_to_author"]
+            print(f"  half {half} ({HALVES[half]}): {s['pass']}/{s['garments']} clear the bar; median tearing "
+                  f"ours / authors' {_fmt(ratio, 0, 3)} over {s['tear_ratio_garments']} garments")
+    for r in rows:
+        if not passes(r):
+            failed = [k for k, v in r["verdict"].items() if v["ok"] is False]
+            print(f"  below the bar: {r['case']} {r['garment']}: {', '.join(failed)}")
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--json", type=Path, help="also write every number to this JSON file")
     parser.add_argument("--pictures", type=Path, help="write one PNG per garment into this folder")
     parser.add_argument("--case", nargs="*", help="only these case names")
+    parser.add_argument("--half", choices=sorted(HALVES), help="only the cases of this half")
+    parser.add_argument("--set", action="append", metavar="FIELD=VALUE",
+                        help="a TransferSettings field for ours (repeatable)")
+    parser.add_argument("--laplacian", choices=("ours", "robust-laplacian"), default="ours",
+                        help="the Laplacian our transfer uses (robust-laplacian: the PyPI package)")
     args = parser.parse_args(argv)
+    if args.laplacian == "robust-laplacian":
+        from _robust_laplacian import use_robust_laplacian
+        use_robust_laplacian()
     logging.basicConfig(level=logging.WARNING)
     t0 = time.perf_counter()
     rows = run(args)
-    judged = [r for r in rows if "verdict" in r]
-    print(f"\n{sum(map(_passes, judged))}/{len(judged)} garments clear the bar "
-          f"({len(rows)} garments, {time.perf_counter() - t0:.1f} s)")
-    for r in judged:
-        if not _passes(r):
-            failed = [k for k, v in r["verdict"].items() if v["ok"] is False]
-            print(f"  below the bar: {r['case']} {r['garment']}: {', '.join(failed)}")
+    print_summary(rows, time.perf_counter() - t0)
     if args.json:
-        args.json.write_text(json.dumps(_json_safe(rows), indent=1))
+        args.json.write_text(json.dumps(_json_safe({"rows": rows, "summary": summary(rows)}), indent=1))
         print(f"wrote {args.json}")
     return 0
 

@@ -16,6 +16,7 @@ Usage::
 
     python benchmarks/speed.py                      # 10k 50k 200k 1M
     python benchmarks/speed.py --sizes 10k,50k --repeat 5
+    python benchmarks/speed.py --sizes 50k,200k,1M --robust-laplacian   # and ours on that package's Laplacian
 
 Targets: >= 3x at 50k, >= 4x at 200k, >= 6x at 1M, 1M under 10 s, peak
 memory below the plain method's.
@@ -38,6 +39,8 @@ sys.path[:0] = [HERE, os.path.dirname(HERE)]     # synthetic, and the package wh
 import synthetic  # noqa: E402
 
 VARIANTS = ("ours", "plain")
+#: Ours with the ``robust-laplacian`` package's operators in place of our own (``--robust-laplacian``).
+ROBUST = "robust"
 #: Minimum speed-up per size (None: reported only) and the 1M time limit (s).
 TARGET_RATIO = {50_000: 3.0, 200_000: 4.0, 1_000_000: 6.0}
 TARGET_SECONDS = {1_000_000: 10.0}
@@ -50,8 +53,11 @@ NUMBA_WARM_SIZE = 200_000
 
 def _run(variant, V_body, F_body, W_body, V_garment, F_garment):
     """Run one variant; returns ``(W (n,J) float array, matched (n,) bool, timings dict)``."""
-    if variant == "ours":
+    if variant in ("ours", ROBUST):
         from usd_skin_transfer import transfer_weights
+        if variant == ROBUST:
+            from _robust_laplacian import use_robust_laplacian
+            use_robust_laplacian()
         result = transfer_weights(V_body, F_body, W_body, V_garment, F_garment)
         return result.weights, result.matched, dict(result.timings)
     from usd_skin_transfer.quality.reference import reference_transfer
@@ -72,7 +78,7 @@ def child(variant, case_path, warmup, save_path):
     started = time.perf_counter()
     if warmup:
         small = synthetic.make_case(WARMUP_SIZE, n_body=5_000)
-        if variant == "ours" and len(case[3]) >= NUMBA_WARM_SIZE:
+        if variant in ("ours", ROBUST) and len(case[3]) >= NUMBA_WARM_SIZE:
             # Garments this large run compiled loops; loading numba and their cached
             # machine code (compiling it, on the first run after an install) is a
             # once-per-process cost, paid here as a pipeline pays it on its first
@@ -101,7 +107,7 @@ def run_in_child(variant, case_path, warmup, save_path=None):
         return pool.submit(child, variant, case_path, warmup, save_path).result()
 
 
-def measure_size(n, repeat, warmup, compare, workdir):
+def measure_size(n, repeat, warmup, compare, workdir, variants=VARIANTS):
     """Alternate the variants ``repeat`` times on the case of size ``n``.
 
     Returns
@@ -114,25 +120,28 @@ def measure_size(n, repeat, warmup, compare, workdir):
     case_path = os.path.join(workdir, f"case_{n}.npz")
     np.savez(case_path, **dict(zip(("V_body", "F_body", "W_body", "V_garment", "F_garment"), case)))
     del case
-    runs = {v: [] for v in VARIANTS}
+    runs = {v: [] for v in variants}
     saved = {}
     for r in range(repeat):
-        for variant in VARIANTS:
+        for variant in variants:
             save = os.path.join(workdir, f"W_{variant}_{n}.npy") if compare and r == 0 else None
             out = run_in_child(variant, case_path, warmup, save)
             runs[variant].append(out)
             if save:
                 saved[variant] = save
-            print(f"  {n:>9,d} {variant:5s} run {r + 1}: {out['seconds']:8.2f} s  "
+            print(f"  {n:>9,d} {variant:6s} run {r + 1}: {out['seconds']:8.2f} s  "
                   f"peak {out['peak_mib']:7.0f} MiB", flush=True)
+    robust_diff = None
     masks = [np.unpackbits(runs[v][0]["matched"])[:runs[v][0]["n"]].astype(bool) for v in VARIANTS]
     max_diff = None
     if compare:
         max_diff = float(np.abs(np.load(saved["ours"]) - np.load(saved["plain"])).max())
+        if ROBUST in saved:
+            robust_diff = float(np.abs(np.load(saved["ours"]) - np.load(saved[ROBUST])).max())
         for path in saved.values():
             os.remove(path)
     os.remove(case_path)
-    return {"runs": runs, "n_vertices": runs["ours"][0]["n"], "max_diff": max_diff,
+    return {"runs": runs, "n_vertices": runs["ours"][0]["n"], "max_diff": max_diff, "robust_diff": robust_diff,
             "mask_agreement": float((masks[0] == masks[1]).mean())}
 
 
@@ -166,6 +175,7 @@ def report(results):
         numba = "loads numba" if all(r["numba"] for r in res["runs"]["ours"]) else "never loads numba"
         print(f"\n{n:,d}: one-off warm-up in each child, not timed above (imports, a 2k-vertex run): "
               f"ours {warm['ours']:.2f} s, plain {warm['plain']:.2f} s; ours {numba}")
+    robust_report(results)
     print("\nStages of ours (median s; result.timings):")
     keys = list(STAGES)
     for res in results.values():
@@ -181,6 +191,24 @@ def report(results):
         print(f"| {n:,d} | " + " | ".join(cells) + " |")
 
 
+def robust_report(results):
+    """Ours on our Laplacian against ours on the robust-laplacian package's, where both ran."""
+    rows = {n: res for n, res in results.items() if ROBUST in res["runs"]}
+    if not rows:
+        return
+    print("\nOur Laplacian against the robust-laplacian package's (same transfer otherwise):")
+    print("| size | ours s | on robust-laplacian s | ratio | Laplacian stage, ours / package s "
+          "| peak MiB ours / package | max |dW| |")
+    print("|---|---|---|---|---|---|---|")
+    for n, res in rows.items():
+        t = {v: statistics.median(r["seconds"] for r in res["runs"][v]) for v in ("ours", ROBUST)}
+        lap = {v: statistics.median(r["timings"].get("laplacian", 0.0) for r in res["runs"][v]) for v in ("ours", ROBUST)}
+        m = {v: max(r["peak_mib"] for r in res["runs"][v]) for v in ("ours", ROBUST)}
+        diff = "-" if res["robust_diff"] is None else f"{res['robust_diff']:.2g}"
+        print(f"| {n:,d} | {t['ours']:.2f} | {t[ROBUST]:.2f} | {t[ROBUST] / t['ours']:.2f}x "
+              f"| {lap['ours']:.2f} / {lap[ROBUST]:.2f} | {m['ours']:.0f} / {m[ROBUST]:.0f} | {diff} |")
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--sizes", default="10k,50k,200k,1M",
@@ -189,6 +217,8 @@ def main(argv=None):
                         help="alternating runs per size below 1M (1M runs --repeat-1m times)")
     parser.add_argument("--repeat-1m", type=int, default=1, help="runs at 1M and above")
     parser.add_argument("--cold", action="store_true", help="no warm-up run in the child")
+    parser.add_argument("--robust-laplacian", action="store_true",
+                        help="also run ours on the robust-laplacian package's operators (pip install robust-laplacian)")
     parser.add_argument("--no-compare", action="store_true",
                         help="skip the max |W_ours - W_plain| comparison")
     args = parser.parse_args(argv)
@@ -197,7 +227,8 @@ def main(argv=None):
     with tempfile.TemporaryDirectory(prefix="skin_speed_") as workdir:
         for n in sizes:
             repeat = args.repeat if n < 1_000_000 else args.repeat_1m
-            results[n] = measure_size(n, repeat, not args.cold, not args.no_compare, workdir)
+            variants = VARIANTS + ((ROBUST,) if args.robust_laplacian else ())
+            results[n] = measure_size(n, repeat, not args.cold, not args.no_compare, workdir, variants)
     report(results)
     return 0
 

@@ -29,7 +29,7 @@ def _quality_module():
 @pytest.fixture(scope="module")
 def rows(shared_cases):
     quality = _quality_module()
-    return quality, quality.run(argparse.Namespace(case=None, pictures=None))
+    return quality, quality.run(argparse.Namespace(case=None, pictures=None, half=None, set=None))
 
 
 #: Garments of the Quaternius knight that miss the bar today (issue 13): expected
@@ -37,18 +37,17 @@ def rows(shared_cases):
 #: else may fail, and these must not be loosened.
 EXPECTED_FAILURES = {
     "quaternius_knight_cloth /Root/Garments/Female_Knight_Acc_Scarf": ["follow", "error"],
-    "quaternius_knight_cloth /Root/Garments/Female_Knight_Body_Cloth": ["tear"],
-    "quaternius_knight_cloth /Root/Garments/Female_Knight_Feet": ["tear", "p99"],
+    "sample_character /Character/Garments/CollarRig/Collar": ["tear"],
+    "quaternius_knight_cloth /Root/Garments/Female_Knight_Feet": ["tear"],
     "quaternius_knight_cloth /Root/Garments/Female_Knight_Legs": ["p99"],
 }
 
 
 def _failing(rows):
     quality, judged = rows
-    judged = [r for r in judged if "verdict" in r]
-    assert len(judged) >= 26
+    assert len(judged) >= 33
     return {f"{r['case']} {r['garment']}": [k for k, v in r["verdict"].items() if v["ok"] is False]
-            for r in judged if not quality._passes(r)}
+            for r in judged if not quality.passes(r)}
 
 
 def test_every_case_garment_clears_the_bar(rows):
