@@ -30,7 +30,7 @@ Usage::
 
     python benchmarks/quality.py [--json out.json] [--pictures DIR] [--case NAME ...]
                                  [--half A|B] [--set field=value ...]
-                                 [--laplacian ours|robust-laplacian]
+                                 [--laplacian ours|robust-laplacian] [--subdivide N] [--inflate K]
 """
 
 import argparse
@@ -227,6 +227,20 @@ def parse_settings(assignments):
     return TransferSettings(**changes)
 
 
+def patch_constant(text):
+    """Set ``module.NAME`` (or a field of a frozen dataclass, ``module.NAME.field``) of the core."""
+    import dataclasses
+    import importlib
+
+    target, _, value = text.partition("=")
+    module_name, name, *field = target.split(".")
+    module = importlib.import_module(f"usd_skin_transfer.core.{module_name}")
+    if field:
+        setattr(module, name, dataclasses.replace(getattr(module, name), **{field[0]: float(value)}))
+    else:
+        setattr(module, name, type(getattr(module, name))(value))
+
+
 def run(args):
     """Score every garment of every selected case; returns the list of row dicts."""
     settings = parse_settings(getattr(args, "set", None))
@@ -237,6 +251,7 @@ def run(args):
     for case in _cases.iter_cases():
         if (args.case and case.name not in args.case) or (getattr(args, "half", None) not in (None, half_of(case.name))):
             continue
+        case = _cases.inflated(_cases.subdivided(case, getattr(args, "subdivide", 0)), getattr(args, "inflate", 0.0))
         sk = case.skeleton
         poses = test_poses(sk.joints, sk.parents, sk.bind, sk.up_axis)
         frame = body_frame(sk.bind[:, 3, :3], find_roles(sk.joints, sk.parents), sk.up_axis)
@@ -273,9 +288,18 @@ def main(argv=None):
     parser.add_argument("--half", choices=sorted(HALVES), help="only the cases of this half")
     parser.add_argument("--set", action="append", metavar="FIELD=VALUE",
                         help="a TransferSettings field for ours (repeatable)")
+    parser.add_argument("--subdivide", type=int, default=0, metavar="N",
+                        help="split every garment triangle into four N times first (a denser mesh of the same surface)")
+    parser.add_argument("--inflate", type=float, default=0.0, metavar="K",
+                        help="move every garment K × its D along its normals first (a looser fit)")
     parser.add_argument("--laplacian", choices=("ours", "robust-laplacian"), default="ours",
                         help="the Laplacian our transfer uses (robust-laplacian: the PyPI package)")
+    parser.add_argument("--patch", action="append", metavar="MODULE.NAME=VALUE",
+                        help="ablations only: set a constant of a usd_skin_transfer.core module, e.g. "
+                             "influences.CUT_SPREAD=0 or islands.TOLERANCES.detached_gap=inf")
     args = parser.parse_args(argv)
+    for text in args.patch or ():
+        patch_constant(text)
     if args.laplacian == "robust-laplacian":
         from _robust_laplacian import use_robust_laplacian
         use_robust_laplacian()
