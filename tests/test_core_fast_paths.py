@@ -222,3 +222,20 @@ def test_rows_the_smooth_cut_empties_take_the_hard_cut():
     assert np.array_equal(smooth[0], hard[0]) and np.array_equal(smooth[0], [1.0, 0.0, 0.0])  # a tie: lower column
     assert np.array_equal(smooth[1], [1.0, 0.0, 0.0]) and np.array_equal(smooth[2], [0.0, 0.0, 1.0])
     assert np.allclose(smooth.sum(axis=1), 1.0)
+
+
+def test_the_pull_brings_its_targets_joints_into_the_solve():
+    # One fixed row on joint 0; the pull asks the far end for joint 2, which no fixed
+    # row uses. Left out of the solve, joint 2 could never appear (the knight's scarf:
+    # 2 of 250 points matched, on the head; its chest side pulled toward the clavicles).
+    V, F = grid_tube(8, 12, 1.0, 2.0)
+    n = len(V)
+    Q = inpainting.InpaintingOperator(V, F, 300.0)
+    fixed = np.zeros(n, dtype=bool)
+    fixed[0] = True
+    known = sp.csr_matrix((np.ones(1), ([0], [0])), shape=(n, 3))
+    far = V[:, 1] > 1.5
+    targets = sp.csr_matrix((np.ones(far.sum()), (np.flatnonzero(far), np.full(far.sum(), 2))), shape=(n, 3))
+    strength = np.where(far, 1e3, 0.0)
+    X = inpainting.inpaint(Q, known, ~fixed, prior=(strength, targets)).toarray()
+    assert X[far[~fixed], 2].min() > 0.5

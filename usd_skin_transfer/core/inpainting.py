@@ -40,11 +40,16 @@ class InpaintingOperator:
     F : (m,3) int array
     dirichlet_weight : float
         λ, the weight of the Dirichlet term.
+
+    Attributes
+    ----------
+    mass : (n,) float64 array
+        The lumped Voronoi areas, in the garment's units squared.
     """
 
     def __init__(self, V, F, dirichlet_weight):
-        self.L, mass = laplacian.laplacian_and_mass(V, F)
-        self.normalised_inverse = mass.sum() / mass  # (n,), the diagonal of M̃⁻¹
+        self.L, self.mass = laplacian.laplacian_and_mass(V, F)
+        self.normalised_inverse = self.mass.sum() / self.mass  # (n,), the diagonal of M̃⁻¹
         self.dirichlet_weight = dirichlet_weight
         self.shape = self.L.shape
 
@@ -180,14 +185,13 @@ def _dense_rows_as_csr(X, columns, n_columns):
 def _region_system(Q_r, rows, known_only, prior):
     """System, right-hand side (csc) and the joints non-zero on the boundary of one region."""
     system, rhs = Q_r[:, rows], sp.csc_matrix(-(Q_r @ known_only))
-    rhs.eliminate_zeros()
-    active = np.flatnonzero(np.diff(rhs.indptr))
     if prior is not None and prior[0][rows].any():
-        # The pull acts on the boundary's joints only (the solve takes those
-        # columns): each extra joint costs a pass over the factor, and a joint
-        # absent from the boundary is one the region's own neighbours do not use.
+        # The pull brings its targets' joints into the solve: a piece anchored by a
+        # few points is pulled toward every body part it lies on, not only theirs.
         pull = sp.diags(prior[0][rows])
         system, rhs = system + pull, sp.csc_matrix(rhs + pull @ prior[1][rows])
+    rhs.eliminate_zeros()
+    active = np.flatnonzero(np.diff(rhs.indptr))
     return system, rhs, active
 
 
