@@ -206,6 +206,10 @@ def test_both_sweep_kernels_equal_python_gauss_seidel(kernel):
     fast = smoothing.smooth(W, Fg, region, 10, 0.2, kernel=chosen)
     slow = smoothing.smooth(W, Fg, region, 10, 0.2, kernel=smoothing.gauss_seidel_python)
     assert abs(fast - slow).max() < 1e-12
+    per_point = rng.random(len(Vg)) * 0.4  # a strength for every point
+    fast = smoothing.smooth(W, Fg, region, 10, per_point, kernel=chosen)
+    slow = smoothing.smooth(W, Fg, region, 10, per_point, kernel=smoothing.gauss_seidel_python)
+    assert abs(fast - slow).max() < 1e-12
 
 
 def test_replace_rows_drops_explicit_zeros_outside_the_region():

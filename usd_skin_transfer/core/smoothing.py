@@ -30,13 +30,14 @@ def gauss_seidel_python(W, order, indptr, indices, steps, strength):
         Rows to update, in sweep order.
     indptr, indices : CSR arrays of the row adjacency (local indices)
     steps : int
-    strength : float
+    strength : (r,) float64 array
+        Blend factor of each row.
     """
     for _ in range(steps):
         for row in order:
             nbrs = indices[indptr[row]:indptr[row + 1]]
             if nbrs.size:
-                W[row] = (1.0 - strength) * W[row] + strength * W[nbrs].mean(axis=0)
+                W[row] = (1.0 - strength[row]) * W[row] + strength[row] * W[nbrs].mean(axis=0)
 
 
 def compiled_kernel():
@@ -57,7 +58,7 @@ def gauss_seidel_triangular(W, order, indptr, indices, steps, strength):
     order : (s,) int array, ascending
     indptr, indices : CSR arrays of the row adjacency (local indices)
     steps : int
-    strength : float
+    strength : (r,) float64 array
     """
     r = W.shape[0]
     counts = np.diff(indptr)
@@ -91,7 +92,8 @@ def smooth(weights, F, region, steps, strength, kernel=None, adjacency_matrix=No
     F : (m,3) int array
     region : (n,) bool array
     steps : int
-    strength : float
+    strength : float or (n,) float array
+        Blend factor of one sweep, for every point or per point.
     kernel : callable, optional
         Sweep implementation; by default the compiled one, or for small regions
         (while numba is not loaded) :func:`gauss_seidel_triangular`. Tests pass
@@ -126,7 +128,8 @@ def smooth(weights, F, region, steps, strength, kernel=None, adjacency_matrix=No
     counts[order] = ends - starts
     indptr = np.concatenate([[0], np.cumsum(counts)])
     indices = local[neighbours]  # region rows are ascending, so already in indptr order
-    kernel(dense, order, indptr, indices, int(steps), float(strength))
+    local_strength = np.broadcast_to(np.asarray(strength, dtype=np.float64), (n,))[rows].copy()
+    kernel(dense, order, indptr, indices, int(steps), local_strength)
     if jit.numba_loaded():  # one pass instead of a dozen over every entry
         arrays = jit.compiled(weight_loops.replace_rows)(
             weights.indptr, weights.indices, weights.data, region, dense, order, active.astype(weights.indices.dtype)

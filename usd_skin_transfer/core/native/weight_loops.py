@@ -18,7 +18,7 @@ def gauss_seidel_sweeps(W, order, indptr, indices, steps, strength):  # pragma: 
     order : (s,) int array, rows to update in sweep order
     indptr, indices : CSR arrays of the (r,r) row adjacency
     steps : int
-    strength : float
+    strength : (r,) float64 array, the blend factor of each row
     """
     k = W.shape[1]
     acc = np.empty(k)
@@ -33,9 +33,9 @@ def gauss_seidel_sweeps(W, order, indptr, indices, steps, strength):  # pragma: 
                 nb = indices[p]
                 for c in range(k):
                     acc[c] += W[nb, c]
-            inv = strength / (end - start)
+            inv = strength[row] / (end - start)
             for c in range(k):
-                W[row, c] = (1.0 - strength) * W[row, c] + inv * acc[c]
+                W[row, c] = (1.0 - strength[row]) * W[row, c] + inv * acc[c]
 
 
 def replace_rows(indptr, indices, data, region, values, value_rows, columns):  # pragma: no cover - compiled
