@@ -296,7 +296,7 @@ def main(argv=None):
                         help="the Laplacian our transfer uses (robust-laplacian: the PyPI package)")
     parser.add_argument("--patch", action="append", metavar="MODULE.NAME=VALUE",
                         help="ablations only: set a constant of a usd_skin_transfer.core module, e.g. "
-                             "influences.CUT_SPREAD=0 or islands.TOLERANCES.detached_gap=inf")
+                             "islands.TOLERANCES.detached_gap=inf")
     args = parser.parse_args(argv)
     for text in args.patch or ():
         patch_constant(text)

@@ -339,43 +339,13 @@ def test_compiled_influence_limit_equals_numpy(compiled, mode):
     dense[5] = 0.0  # an empty row
     dense[7, :2] = 1e-9  # below the weight floor
     W = sp.csr_matrix(dense)
-    ring = sp.csr_matrix(sp.diags([1.0, 1.0], [-1, 1], shape=(400, 400)))  # neighbours along a strip
     wrap = jit.compiled if compiled else (lambda f: f)
     for K in (1, 4, 8):
-        for adjacency in (None, ring):
-            expected = influences._limit(W, K, mode, adjacency)  # the cut itself, before refilling tied rows
-            cuts = np.zeros(0)
-            if adjacency is not None and mode == "smooth":
-                cuts = influences.spread_cuts(wrap(influence_loops.row_cuts)(W.indptr, W.indices, W.data, K), adjacency)
-            indptr, indices, data = wrap(influence_loops.limit_rows)(W.indptr, W.indices, W.data, K, mode == "smooth",
-                                                             float(TOLERANCES.weight_floor), cuts)
-            assert np.array_equal(indptr, expected.indptr) and np.array_equal(indices, expected.indices)
-            assert np.allclose(data, expected.data, rtol=0, atol=1e-14)
-
-
-@pytest.mark.parametrize("compiled", [True, False])
-def test_row_cuts_are_the_next_largest_normalised_weight(compiled):
-    rng = np.random.default_rng(13)
-    dense = rng.random((200, 12)) * (rng.random((200, 12)) > 0.5) - 0.05
-    W = sp.csr_matrix(dense)
-    clamped = np.clip(dense, 0, None)
-    sums = clamped.sum(axis=1, keepdims=True)
-    normalised = np.divide(clamped, sums, out=np.zeros_like(clamped), where=sums > 0)
-    run = jit.compiled(influence_loops.row_cuts) if compiled else influence_loops.row_cuts
-    for K in (1, 3, 6):
-        expected = -np.sort(-normalised, axis=1)[:, K]
-        assert np.allclose(run(W.indptr, W.indices, W.data, K), expected, rtol=0, atol=1e-15)
-
-
-def test_spread_cuts_equal_a_loop_over_neighbours():
-    _, _, _, V, F = body_and_garment()
-    A = neighbourhood.adjacency(F, len(V))
-    cut = np.random.default_rng(14).random(len(V)) * (np.random.default_rng(15).random(len(V)) > 0.7)
-    lonely = sp.csr_matrix(A.shape)  # no neighbours at all: unchanged
-    expected = np.array([max([cut[i]] + [influences.CUT_SPREAD * cut[j] for j in A.indices[A.indptr[i]:A.indptr[i + 1]]])
-                         for i in range(len(V))])
-    assert np.array_equal(influences.spread_cuts(cut, A), expected)
-    assert np.array_equal(influences.spread_cuts(cut, lonely), cut)
+        expected = influences._limit(W, K, mode)  # the cut itself, before refilling tied rows
+        indptr, indices, data = wrap(influence_loops.limit_rows)(W.indptr, W.indices, W.data, K, mode == "smooth",
+                                                                 float(TOLERANCES.weight_floor))
+        assert np.array_equal(indptr, expected.indptr) and np.array_equal(indices, expected.indices)
+        assert np.allclose(data, expected.data, rtol=0, atol=1e-14)
 
 
 def test_limit_influences_dispatches_to_the_compiled_rows(monkeypatch):
@@ -489,3 +459,4 @@ def test_compiled_everywhere_runs_the_pipeline_compiled_and_restores_the_thresho
         compiled = transfer_weights(Vb, Fb, Wb, Vg, Fg)
     assert dataclasses.asdict(jit.THRESHOLDS) == before
     assert abs(compiled.weights_csr - plain.weights_csr).max() < 1e-10
+

@@ -6,11 +6,7 @@ at zero, at least its (K+1)-th largest weight: the result is continuous in the
 weights, so two neighbouring vertices whose K-th and (K+1)-th joints swap
 places do not jump, which is what tears edges after a hard cut. (Where a
 row's top K joints tie with the next, the cut empties it; such a row takes the
-hard cut instead, the least jump there is.) Given the
-mesh's adjacency, the cut is also spread: no vertex cuts less than half of
-what a neighbour cuts (:data:`CUT_SPREAD`), so a vertex with no fifth joint
-next to one that loses a large fifth one is trimmed alike instead of being
-left whole beside it. Influences under 1 %
+hard cut instead, the least jump there is.) Influences under 1 %
 (``TOLERANCES.weight_floor``) are then faded out, as engines' "prune small
 weights" does, but continuously (:func:`fade_small`).
 """
@@ -20,13 +16,6 @@ import scipy.sparse as sp
 
 from .native import influence_loops, jit
 from ..settings import TOLERANCES
-
-#: Least fraction of a neighbour's cut a vertex cuts itself. 0.5 took the sample
-#: loose top's tearing (p99.9) 0.389 -> 0.370 and left every other garment of the
-#: cases within 0.4 % (p99 and p99.9 0.1 % and 0.8 % lower on average); 0.3 did not
-#: reach the loose top, 0.7 and two rings cost follow (docs/quality.md).
-CUT_SPREAD = 0.5
-
 
 def _row_ranks(W, min_count=0):
     """Rank (0 = largest, ties by column) of each stored entry within its row.
@@ -90,7 +79,7 @@ def normalize_rows(W):
     return out
 
 
-def limit_influences(W, max_influences, mode="smooth", adjacency=None):
+def limit_influences(W, max_influences, mode="smooth"):
     """Clamp negatives, prune to ``max_influences`` per row, renormalise.
 
     Parameters
@@ -100,8 +89,6 @@ def limit_influences(W, max_influences, mode="smooth", adjacency=None):
         K ≥ 1.
     mode : str
         ``"smooth"`` or ``"hard"`` (see module docstring).
-    adjacency : (n,n) scipy.sparse.csr_matrix, optional
-        The mesh's vertex adjacency: the smooth cut is spread over it.
 
     Returns
     -------
@@ -109,7 +96,7 @@ def limit_influences(W, max_influences, mode="smooth", adjacency=None):
         Non-negative, ≤ K non-zeros per row, rows sum to 1 (or 0 if all-zero).
     """
     W = sp.csr_matrix(W, dtype=np.float64)  # _limit works on its own copy
-    pruned = _limit(W, max_influences, mode, adjacency)
+    pruned = _limit(W, max_influences, mode)
     if mode == "smooth":
         pruned = _refill_emptied(pruned, W, max_influences)
     return pruned
@@ -126,21 +113,18 @@ def _refill_emptied(pruned, W, max_influences):
         rows = rows[W[rows].max(axis=1).toarray().ravel() > 0]  # rows with a weight to keep
     if rows.size == 0:
         return pruned
-    hard = _limit(W[rows], max_influences, "hard", None).tocoo()
+    hard = _limit(W[rows], max_influences, "hard").tocoo()
     return (pruned + sp.csr_matrix((hard.data, (rows[hard.row], hard.col)), shape=pruned.shape)).tocsr()
 
 
-def _limit(W, max_influences, mode, adjacency):
+def _limit(W, max_influences, mode):
     """The cut itself, on a copy of csr ``W``."""
     smooth = mode == "smooth"
     W = W.copy()
     if jit.worth_it(W.nnz, "entries"):
         W.sum_duplicates()
-        cuts = np.zeros(0)
-        if smooth and adjacency is not None:
-            cuts = spread_cuts(jit.compiled(influence_loops.row_cuts)(W.indptr, W.indices, W.data, int(max_influences)), adjacency)
         arrays = jit.compiled(influence_loops.limit_rows)(
-            W.indptr, W.indices, W.data, int(max_influences), smooth, float(TOLERANCES.weight_floor), cuts)
+            W.indptr, W.indices, W.data, int(max_influences), smooth, float(TOLERANCES.weight_floor))
         return sp.csr_matrix(arrays[::-1], shape=W.shape)
     W.data[W.data < 0] = 0.0
     W.eliminate_zeros()
@@ -151,36 +135,11 @@ def _limit(W, max_influences, mode, adjacency):
         cut = np.zeros(W.shape[0])
         at_cut = ranks == max_influences
         cut[rows[at_cut]] = W.data[at_cut]
-        if adjacency is not None:
-            cut = spread_cuts(cut, adjacency)
         W.data = np.maximum(W.data - cut[rows], 0.0)
     W.data[ranks >= max_influences] = 0.0
     W.data = fade_small(W.data, TOLERANCES.weight_floor)
     W.eliminate_zeros()
     return normalize_rows(W)
-
-
-def spread_cuts(cut, adjacency):
-    """Each vertex's cut raised to ``CUT_SPREAD`` times its neighbours' largest.
-
-    Parameters
-    ----------
-    cut : (n,) float array
-    adjacency : (n,n) scipy.sparse.csr_matrix
-
-    Returns
-    -------
-    spread : (n,) float64 array, ≥ ``cut``
-    """
-    cut = np.asarray(cut, dtype=np.float64)
-    degree = np.diff(adjacency.indptr)
-    neighbours = np.zeros_like(cut)
-    has = degree > 0
-    if adjacency.nnz:
-        # reduceat over each row's neighbours; rows without any are masked out.
-        largest = np.maximum.reduceat(cut[adjacency.indices], np.minimum(adjacency.indptr[:-1], adjacency.nnz - 1))
-        neighbours[has] = largest[has]
-    return np.maximum(cut, CUT_SPREAD * neighbours)
 
 
 def fade_small(weights, floor):

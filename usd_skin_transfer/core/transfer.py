@@ -242,7 +242,7 @@ def transfer_weights(V_body, F_body, W_body, V_garment, F_garment, settings=None
     state.timings["smoothing"] = time.perf_counter() - t0
     _stage("influences")
     t0 = time.perf_counter()
-    W = influences.limit_influences(W, K, settings.prune, adjacency=A)
+    W = influences.limit_influences(W, K, settings.prune)
     W = _repair_empty_rows(W, state.m["weights"], K)
     state.timings["influences"] = time.perf_counter() - t0
     state.timings["total"] = time.perf_counter() - started

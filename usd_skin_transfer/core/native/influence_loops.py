@@ -1,4 +1,4 @@
-"""Compiled influence pruning: the (K+1)-th weight of each row, and the cut itself.
+"""Compiled influence pruning: the cut of every row.
 
 Plain Python over canonical CSR arrays; :func:`jit.compiled` compiles them.
 ``influences`` holds the numpy twin they are tested against.
@@ -55,30 +55,11 @@ def _row_buffers(indptr, indices, K):  # pragma: no cover - compiled
     return np.empty(widest), np.empty(widest, dtype=indices.dtype), np.empty(K + 1, dtype=np.int64)
 
 
-def row_cuts(indptr, indices, data, max_influences):  # pragma: no cover - compiled
-    """The (K+1)-th largest weight of each clamped, normalised row (0 with ≤ K), as :func:`limit_rows` finds it.
-
-    Returns
-    -------
-    cuts : (n,) float64 array
-    """
-    n = indptr.size - 1
-    K = max_influences
-    cuts = np.zeros(n)
-    values, columns, top = _row_buffers(indptr, indices, K)
-    for row in range(n):
-        kept = _normalised_row(indptr, indices, data, row, values, columns)
-        if _rank_largest(values, kept, K, top) == K + 1:
-            cuts[row] = values[top[K]]
-    return cuts
-
-
-def limit_rows(indptr, indices, data, max_influences, smooth, floor, cuts):  # pragma: no cover - compiled
+def limit_rows(indptr, indices, data, max_influences, smooth, floor):  # pragma: no cover - compiled
     """``influences.limit_influences`` on canonical CSR arrays, one row at a time.
 
     Clamp negatives, normalise, keep the K largest (ties: lower column first),
-    subtract the (K+1)-th largest when ``smooth`` (or ``cuts[row]`` when larger,
-    for a non-empty (n,) ``cuts``), fade weights below ``2·floor`` and
+    subtract the (K+1)-th largest when ``smooth``, fade weights below ``2·floor`` and
     normalise again. Agrees with the numpy form to rounding (its row sums are
     pairwise, these sequential).
 
@@ -97,8 +78,6 @@ def limit_rows(indptr, indices, data, max_influences, smooth, floor, cuts):  # p
         kept = _normalised_row(indptr, indices, data, row, values, columns)
         ranked = _rank_largest(values, kept, K, top)
         cut = values[top[K]] if smooth and ranked == K + 1 else 0.0
-        if smooth and cuts.size:
-            cut = max(cut, cuts[row])
         winners = min(ranked, K)
         for a in range(1, winners):  # back to column order
             b = a
