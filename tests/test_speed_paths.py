@@ -460,3 +460,16 @@ def test_compiled_everywhere_runs_the_pipeline_compiled_and_restores_the_thresho
     assert dataclasses.asdict(jit.THRESHOLDS) == before
     assert abs(compiled.weights_csr - plain.weights_csr).max() < 1e-10
 
+
+def test_inpainted_points_near_fixed_ones_equal_a_search_from_every_fixed_point():
+    V, F = grid_tube(30, 25, 1.0, 2.0, flare=0.5)
+    V = V + np.random.default_rng(2).normal(scale=0.01, size=V.shape)
+    inpainted = (V[:, 1] > 0.6) & (V[:, 1] < 1.7) | (np.random.default_rng(3).random(len(V)) < 0.05)
+    A = neighbourhood.adjacency(F, len(V))
+    before = (A.indptr.copy(), A.indices.copy(), A.data.copy())
+    D = 0.3
+    got = neighbourhood.near_fixed(V, A, inpainted, D)
+    assert all(np.array_equal(a, b) for a, b in zip(before, (A.indptr, A.indices, A.data)))  # A untouched
+    # brute force: every fixed point a seed, paths through any point
+    expected = neighbourhood.smoothing_region(V, F, ~inpainted, D) & inpainted
+    assert np.array_equal(got, expected) and 0 < got.sum() < inpainted.sum()

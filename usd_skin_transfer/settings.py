@@ -70,9 +70,12 @@ class TransferSettings:
         normal opposes the body's within θ or that lie inside the body, with the
         garment's own outer layer behind them (see :mod:`.layers`).
     smooth_steps : int
-        Gauss-Seidel smoothing sweeps over the inpainted region; 0 disables.
+        Gauss-Seidel smoothing sweeps over the seam between copied and inpainted
+        weights (points within D of it, on both sides); 0 disables. Points in
+        contact with the body (see ``contact_width``) are never smoothed.
     smooth_strength : float
-        Blend factor of one sweep: w ← (1 − s)·w + s·mean(neighbours).
+        Blend factor of one sweep: w ← (1 − s)·w + s·mean(neighbours), at full
+        strength from D off the body; it ramps in from ``contact_width`` × D.
 
     max_influences : int
         Influences kept per vertex; 0 means the body's own maximum.
@@ -85,13 +88,17 @@ class TransferSettings:
         cases in ``benchmarks/quality.py`` (docs/quality.md).
     closest_prior : float
         μ: a soft pull of every inpainted point within D of the body toward its
-        closest-point weights, μ·λ·m_i/mean(m) (m the vertex areas), fading with
-        the distance d as exp(−(d / (w·D))²), shifted to reach zero at D. Points
-        that fail only the angle test (shoe straps, a dress over the thighs) keep
-        near the body's weights; points beyond D are inpainted as before. 0 is the
-        paper's pure inpainting. Measured in docs/quality.md.
-    closest_prior_width : float
-        w above, the falloff of that pull as a fraction of D.
+        closest-point weights, μ·λ·m_i/D² (m_i the vertex area, so the pull and
+        the Dirichlet term balance at a length of D/√μ whatever the mesh
+        resolution), fading with the distance d as exp(−(d / (w·D))²), shifted to
+        reach zero at D. Points that fail only the angle test (shoe straps, a
+        dress over the thighs) keep near the body's weights; points beyond D are
+        inpainted as before. 0 is the paper's pure inpainting. Measured in
+        docs/quality.md.
+    contact_width : float
+        w above, as a fraction of D: points within w·D of the body are in
+        contact. The pull fades over that width, and smoothing leaves them alone
+        (it ramps in from w·D to D).
     island_policy : str
         Fallback for garment pieces with no matched vertex; see ``ISLAND_POLICIES``.
     solver : str
@@ -102,13 +109,13 @@ class TransferSettings:
     max_angle: float = 30.0
     allow_flipped_normals: bool = False
     inner_layers: bool = True
-    smooth_steps: int = 3
-    smooth_strength: float = 0.1
+    smooth_steps: int = 5
+    smooth_strength: float = 0.3
     max_influences: int = 0
     prune: str = "smooth"
     dirichlet_weight: float = 300.0
-    closest_prior: float = 1.0
-    closest_prior_width: float = 0.5
+    closest_prior: float = 3.0
+    contact_width: float = 0.5
     island_policy: str = "auto"
     solver: str = "auto"
 
@@ -123,8 +130,7 @@ class TransferSettings:
             (self.prune in PRUNE_MODES, f"prune must be one of {PRUNE_MODES}"),
             (self.dirichlet_weight >= 0, "dirichlet_weight must be >= 0"),
             (self.closest_prior >= 0 and math.isfinite(self.closest_prior), "closest_prior must be >= 0"),
-            (self.closest_prior_width > 0 and math.isfinite(self.closest_prior_width),
-             "closest_prior_width must be a positive finite number"),
+            (0 < self.contact_width < 1, "contact_width must be within (0, 1)"),
             (self.island_policy in ISLAND_POLICIES, f"island_policy must be one of {ISLAND_POLICIES}"),
             (self.solver in SOLVERS, f"solver must be one of {SOLVERS}"),
         )

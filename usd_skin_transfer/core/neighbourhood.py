@@ -80,6 +80,39 @@ def smoothing_region(V, F, seeds, max_distance, adjacency_matrix=None):
     return region
 
 
+def near_fixed(V, A, inpainted, max_distance):
+    """Inpainted points within edge-path distance ``max_distance`` of a point that is not.
+
+    The shortest path from the fixed points to an inpainted one leaves the fixed
+    set at a seam point (a fixed point next to an inpainted one) and then runs
+    through inpainted points only, so the search starts at the seam and keeps to
+    the inpainted part of the mesh: its cost grows with that part, not the garment.
+
+    Parameters
+    ----------
+    V : (n,3) float array
+    A : (n,n) scipy.sparse.csr_matrix
+        :func:`adjacency` of the mesh.
+    inpainted : (n,) bool array
+    max_distance : float
+
+    Returns
+    -------
+    (n,) bool array, within ``inpainted``
+    """
+    rows = np.repeat(np.arange(A.shape[0]), np.diff(A.indptr))
+    leaving = inpainted[A.indices] & ~inpainted[rows]
+    seam = np.zeros(A.shape[0], dtype=bool)
+    seam[rows[leaving]] = True
+    if not seam.any() or max_distance <= 0:
+        return np.zeros(A.shape[0], dtype=bool)
+    keep = inpainted[A.indices] & (inpainted[rows] | seam[rows])
+    lengths = np.maximum(edge_lengths(V, A), 1e-300)[keep]  # zero-length edges must stay edges
+    graph = sp.csr_matrix((lengths, (rows[keep], A.indices[keep])), shape=A.shape)
+    dist = csgraph.dijkstra(graph, indices=np.flatnonzero(seam), min_only=True, limit=max_distance)
+    return inpainted & np.isfinite(dist)
+
+
 def edge_lengths(V, A):
     """Length of every stored edge of ``A``, in its CSR order.
 

@@ -103,19 +103,31 @@ class _Solve:
             self.m["matched"] = self.m["matched"] | inner
         return inner
 
+    def contact(self):
+        """(n,) how much each point is in contact with the body: 1 on it, 0 from D.
+
+        The Gaussian of width ``contact_width`` × D, lowered to reach zero at D:
+        continuous, and nothing beyond D.
+        """
+        reach = self.settings.contact_width * self.D
+        floor = np.exp(-(self.D / reach) ** 2)
+        return np.maximum(np.exp(-self.m["sq_dist"] / (reach * reach)) - floor, 0.0) / (1.0 - floor)
+
+    def smoothing_strength(self):
+        """(n,) blend factor of a sweep: none in contact, ramping in from ``contact_width`` × D to D."""
+        width = self.settings.contact_width
+        ramp = np.clip((np.sqrt(self.m["sq_dist"]) / self.D - width) / (1.0 - width), 0.0, 1.0)
+        return self.settings.smooth_strength * ramp
+
     def _prior(self):
         """Pull toward the closest-point weights, (n,) strengths and (n,J) targets, or None."""
         mu = self.settings.closest_prior * self.settings.dirichlet_weight
         if mu <= 0:
             return None
-        area = 1.0 / self.Q.normalised_inverse  # vertex areas over the garment's, up to a constant
-        reach = self.settings.closest_prior_width * self.D
-        # The Gaussian, lowered to reach zero at D: only points within D (those the angle
-        # test rejected) are pulled, continuously, and points beyond D bring no joints
-        # into the solve (each joint costs a pass over the factor).
-        floor = np.exp(-(self.D / reach) ** 2)
-        fade = np.maximum(np.exp(-self.m["sq_dist"] / (reach * reach)) - floor, 0.0) / (1.0 - floor)
-        strength = mu * area / area.mean() * fade
+        # m_i / D²: the pull and the Dirichlet term balance at a length of D/√μ, on any mesh.
+        # Only points within D (those the angle test rejected) are pulled, and points
+        # beyond D bring no joints into the solve (each joint costs a pass over the factor).
+        strength = mu * self.Q.mass / (self.D * self.D) * self.contact()
         strength[self.mask] = 0.0  # points the artist forced to be inpainted are never pulled to a copy
         return strength, self.m["weights"]
 
@@ -236,9 +248,13 @@ def transfer_weights(V_body, F_body, W_body, V_garment, F_garment, settings=None
     _stage("smoothing")
     t0 = time.perf_counter()
     A, region = state.regions.result()
-    # Inner layers lie on the body along their whole width: smoothing would blend them all into their rims.
-    region &= (state.labels >= 0) & ~state.inner_layer
-    W = smoothing.smooth(state.W, state.F, region, settings.smooth_steps, settings.smooth_strength, adjacency_matrix=A)
+    # The seam between copied and inpainted weights is smoothed, within D of it on both
+    # sides; deeper in a large inpainted region the solve is already as smooth as it
+    # gets, and sweeps would pull it toward a harmonic field (kinks at its anchors).
+    seam_side = ~state.inpainted | neighbourhood.near_fixed(state.V, A, state.inpainted, D)
+    region &= (state.labels >= 0) & seam_side
+    W = smoothing.smooth(state.W, state.F, region, settings.smooth_steps, state.smoothing_strength(),
+                         adjacency_matrix=A)
     state.timings["smoothing"] = time.perf_counter() - t0
     _stage("influences")
     t0 = time.perf_counter()
