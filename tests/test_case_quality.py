@@ -32,13 +32,10 @@ def rows(shared_cases):
     return quality, quality.run(argparse.Namespace(case=None, pictures=None, half=None, set=None))
 
 
-#: Garments of the Quaternius knight that miss the bar today (issue 13): expected
-#: failures until that issue is done, each with the checks it misses. Nothing
-#: else may fail, and these must not be loosened.
+#: The one garment that misses the bar (issue 13): an expected failure while that
+#: issue is open, with the check it misses. Nothing else may fail, and the bar
+#: must not be loosened for it.
 EXPECTED_FAILURES = {
-    "quaternius_knight_cloth /Root/Garments/Female_Knight_Acc_Scarf": ["follow", "error"],
-    "sample_character /Character/Garments/CollarRig/Collar": ["tear"],
-    "quaternius_knight_cloth /Root/Garments/Female_Knight_Feet": ["tear"],
     "quaternius_knight_cloth /Root/Garments/Female_Knight_Legs": ["p99"],
 }
 
@@ -55,8 +52,8 @@ def test_every_case_garment_clears_the_bar(rows):
     assert unexpected == {}
 
 
-@pytest.mark.xfail(strict=True, reason="issue 13: four knight garments miss the bar")
-def test_the_knight_garments_of_issue_13_clear_the_bar(rows):
+@pytest.mark.xfail(strict=True, reason="issue 13: the knight's trousers miss the p99 check (0.58 against 0.557)")
+def test_the_knight_garment_of_issue_13_clears_the_bar(rows):
     failing = _failing(rows)
     assert {k: failing[k] for k in EXPECTED_FAILURES if k in failing} == {}
 

@@ -44,6 +44,35 @@ def test_loose_hem_is_inpainted_and_result_valid():
     assert set(result.timings) >= {"closest_point", "laplacian", "solve", "smoothing", "influences"}
 
 
+def _distance_to(V, Vb, Fb):
+    import igl
+
+    return np.sqrt(igl.point_mesh_squared_distance(V, Vb, Fb)[0])
+
+
+def test_smoothing_leaves_points_in_contact_with_the_body():
+    Vb, Fb, Wb, Vg, Fg = body_and_garment()
+    smoothed = transfer_weights(Vb, Fb, Wb, Vg, Fg, TransferSettings(max_influences=8))
+    raw = transfer_weights(Vb, Fb, Wb, Vg, Fg, TransferSettings(max_influences=8, smooth_steps=0))
+    d = _distance_to(Vg, Vb, Fb) / smoothed.max_distance
+    contact = d <= TransferSettings().contact_width
+    changed = np.abs(smoothed.weights - raw.weights).max(axis=1) > 1e-12
+    assert smoothed.smoothed[contact].any() and not changed[contact].any()
+    assert changed[smoothed.smoothed & (d > 0.75)].any()  # off the body, the seam is smoothed
+
+
+def test_smoothing_leaves_the_far_inside_of_a_large_inpainted_region():
+    # A flared skirt: its hem flares far from the body, more than D from any matched point.
+    Vb, Fb, Wb, _, _ = body_and_garment()
+    Vg, Fg = grid_tube(48, 60, 0.16, 0.9, flare=0.6, y0=0.05)
+    smoothed = transfer_weights(Vb, Fb, Wb, Vg, Fg, TransferSettings(max_influences=8))
+    raw = transfer_weights(Vb, Fb, Wb, Vg, Fg, TransferSettings(max_influences=8, smooth_steps=0))
+    changed = np.abs(smoothed.weights - raw.weights).max(axis=1) > 1e-12
+    deep = smoothed.inpainted & ~smoothed.smoothed
+    assert deep.sum() > 50 and not changed[deep].any()
+    assert changed[smoothed.inpainted & smoothed.smoothed].any()  # next to the matched part, it is
+
+
 def test_units_do_not_change_weights():
     Vb, Fb, Wb, Vg, Fg = body_and_garment()
     metres = transfer_weights(Vb, Fb, Wb, Vg, Fg).weights
