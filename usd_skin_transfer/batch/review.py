@@ -3,7 +3,7 @@
 One row per garment (a failed stage with no garment report gets one row of
 its own): stage, garment, status, matched and inpainted points, time and, with
 ``--quality``, the tearing (p99.9 of |log stretch|) and stretch (p99) of our
-weights next to closest point and the plain paper method, plus the garment's
+weights next to the three baselines (closest point, the plain paper method, the anchored plain method), plus the garment's
 picture. Every column sorts on a click on its header; a box filters to
 failures. The page is one self-contained file (its style and script inline, no
 network): its pictures are the PNGs in each stage's folder, linked by paths
@@ -85,14 +85,14 @@ def _titled(text, title):
 
 
 def _quality_cells(quality):
-    """Ours / closest point / plain, for each quality column."""
+    """Ours / closest point / plain / anchored plain, for each quality column."""
     cells = []
     for _, key in _QUALITY:
         if not quality:
             cells.append(_cell(""))
             continue
         ours = quality.get(key)
-        others = [(quality.get(m) or {}).get(key) for m in ("closest_point", "plain")]
+        others = [(quality.get(m) or {}).get(key) for m in ("closest_point", "plain", "anchored")]
         text = " / ".join(_number(v) or "–" for v in [ours] + others)
         cells.append(_cell(text, sort=_number(ours), css="num"))
     return cells
@@ -157,7 +157,7 @@ def write_review(batch, report_dir):
     os.makedirs(page_dir, exist_ok=True)
     with_quality = any(g.get("quality") for s in batch.stages for g in s.garments)
     heads = ["stage", "garment", "status", "matched", "inpainted", "time (s)"]
-    heads += [f"{name}: ours / closest / plain" for name, _ in _QUALITY] if with_quality else []
+    heads += [f"{name}: ours / closest / plain / anchored" for name, _ in _QUALITY] if with_quality else []
     heads += ["picture", "reason"]
     counts = batch.counts()
     summary = "".join(f"<span>{html.escape(k)}: <b>{v}</b></span>" for k, v in counts.items())

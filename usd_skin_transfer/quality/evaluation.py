@@ -14,7 +14,6 @@ from . import baselines
 from .metrics import (
     DISTANCE_RATIO,
     follow,
-    lbs,
     matching_distance,
     stretch,
     unused_joints,
@@ -142,8 +141,9 @@ def pipeline_quality(skeleton, body, garment, result, settings=None, truth=None)
     -------
     dict
         ``poses`` (names), ``stretch_p99``, ``stretch_p999``, ``follow``,
-        ``closest_point`` and ``plain`` (the same three for each baseline; the
-        plain paper method gives ``{"failure": why}`` where it cannot run);
+        ``closest_point``, ``plain`` and ``anchored`` (the same three for each
+        baseline, each cut to the transfer's influences per point; a plain method
+        that cannot run gives ``{"failure": why}``);
         floats, NaN/inf as ``None`` so the dict is JSON-ready. Nothing is left
         unexplained: ``missing_roles`` names the roles no joint name gives (the
         poses they cost are not scored), ``unscored`` says why there are no
@@ -180,16 +180,14 @@ def pipeline_quality(skeleton, body, garment, result, settings=None, truth=None)
                            or "no test pose can be built for this skeleton")
         return out
     out.update(numbers(result.weights))
-    out["closest_point"] = numbers(baselines.closest_point_weights(
-        garment.points, body.points, body.triangles, body.weights))
-    plain, info = baselines.plain_method_weights(garment.points, garment.triangles, body.points,
-                                                 body.triangles, body.weights)
-    out["plain"] = numbers(plain) if plain is not None else {"failure": info["failure"]}
+    K = getattr(result, "max_influences", 0)
+    out["closest_point"] = numbers(baselines.top_influences(baselines.closest_point_weights(
+        garment.points, body.points, body.triangles, body.weights), K))
+    for key, method in (("plain", baselines.plain_method_weights), ("anchored", baselines.anchored_plain_weights)):
+        W, info = method(garment.points, garment.triangles, body.points, body.triangles, body.weights)
+        out[key] = numbers(baselines.top_influences(W, K)) if W is not None else {"failure": info["failure"]}
     return out
 
 
-__all__ = [
-    "follow", "garment_quality", "lbs", "load_truth", "matching_distance",
-    "pipeline_quality", "stretch", "unused_joints", "weight_error",
-]
+__all__ = ["garment_quality", "load_truth", "pipeline_quality"]
 
