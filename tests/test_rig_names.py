@@ -13,7 +13,7 @@ from test_poses import ALL_POSES, skeleton
 from usd_skin_transfer import transfer_stage
 from usd_skin_transfer.quality.poses import missing_roles, missing_roles_message
 from usd_skin_transfer.quality.poses import test_poses as make_poses
-from usd_skin_transfer.quality.skeleton_roles import find_roles, leaf_key, shared_prefix
+from usd_skin_transfer.quality.skeleton_roles import leaf_key, shared_prefix
 
 
 @pytest.mark.parametrize("prefix", ["mixamorig_", "mixamorig1_", "mixamorig2_", "mixamorig12_",
@@ -128,8 +128,8 @@ def test_unknown_joint_names_warn_once_and_say_why_in_the_report(tmp_path, caplo
     _renamed_character(tmp_path / "char.usda", lambda leaf: f"Bone_{next(counter):03d}")
     report_file = tmp_path / "report.json"
     with caplog.at_level(logging.WARNING, logger="usd_skin_transfer"):
-        report = transfer_stage(tmp_path / "char.usda", tmp_path / "out.usda", quality=True,
-                                report=report_file)
+        transfer_stage(tmp_path / "char.usda", tmp_path / "out.usda", quality=True,
+                       report=report_file)
     warnings = [r.getMessage() for r in caplog.records if "no joint is recognised" in r.getMessage()]
     assert len(warnings) == 1 and warnings[0].startswith("</Char/Skel>: ")
     assert "upperarm_L" in warnings[0] and "spine_twist" in warnings[0]

@@ -19,7 +19,7 @@ from usd_skin_transfer import transfer_stage
 from usd_skin_transfer.cli import main
 from usd_skin_transfer.errors import AuthoringError, DiscoveryError, MeshError
 from usd_skin_transfer.usd import combinations, variants, verification
-from variantbuild import BOTTOM, COAT, PIECE, SCARF, TOP
+from variantbuild import COAT, PIECE, SCARF, TOP
 
 MODES = pytest.mark.parametrize("overlay", [False, True], ids=["in-place", "overlay"])
 
