@@ -12,7 +12,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "usd_skin_transfer"
 #: Folder (relative to the package) -> the package's own parts it may import.
 #: ``""`` is the top level (errors, settings, cli), which sees everything.
 MAY_IMPORT = {
-    "core": {"errors", "settings", "core"},
+    "core": {"errors", "settings", "lazy", "core"},
     "quality": {"errors", "settings", "core", "quality"},
     "usd": {"errors", "settings", "core", "quality", "usd", ""},
     "batch": {"errors", "settings", "core", "quality", "usd", "batch", ""},

@@ -11,9 +11,8 @@ known to USD however USD is started afterwards (see :mod:`.usd`), so import it
 before opening any stage.
 """
 
-import importlib
-
 from .errors import SkinTransferError
+from .lazy import lazy_attributes
 from .settings import DEFAULT_SETTINGS, TOLERANCES, TransferSettings
 from .usd import announce_schema
 
@@ -39,12 +38,4 @@ __all__ = [
 
 announce_schema()
 
-
-def __getattr__(name):
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __dir__ = lazy_attributes(globals(), _LAZY)

@@ -12,7 +12,7 @@ The public names load on first access, so a module that only needs
 ``geometry`` (reading a stage, checking digests) does not pay for libigl.
 """
 
-import importlib
+from ..lazy import lazy_attributes
 
 #: Public names and the module that is their home.
 _LAZY = {
@@ -23,12 +23,4 @@ _LAZY = {
 
 __all__ = ["BodySurface", "TransferResult", "transfer_weights"]
 
-
-def __getattr__(name):
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __dir__ = lazy_attributes(globals(), _LAZY)
