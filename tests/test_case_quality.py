@@ -32,14 +32,6 @@ def rows(shared_cases):
     return quality, quality.run(argparse.Namespace(case=None, pictures=None, half=None, set=None))
 
 
-#: The one garment that misses the bar (issue 13): an expected failure while that
-#: issue is open, with the check it misses. Nothing else may fail, and the bar
-#: must not be loosened for it.
-EXPECTED_FAILURES = {
-    "quaternius_knight_cloth /Root/Garments/Female_Knight_Legs": ["p99"],
-}
-
-
 def _failing(rows):
     quality, judged = rows
     assert len(judged) >= 33
@@ -48,14 +40,15 @@ def _failing(rows):
 
 
 def test_every_case_garment_clears_the_bar(rows):
-    unexpected = {k: v for k, v in _failing(rows).items() if k not in EXPECTED_FAILURES}
-    assert unexpected == {}
+    assert _failing(rows) == {}
 
 
-@pytest.mark.xfail(strict=True, reason="issue 13: the knight's trousers miss the p99 check (0.58 against 0.557)")
-def test_the_knight_garment_of_issue_13_clears_the_bar(rows):
-    failing = _failing(rows)
-    assert {k: failing[k] for k in EXPECTED_FAILURES if k in failing} == {}
+def test_the_knights_trousers_with_their_closed_knee_pads_clear_p99(rows):
+    # Issue 13's last miss: the pads were turned inside out, then their inner sides,
+    # standing off the bent knee, copied it as inner layers.
+    _, judged = rows
+    legs, = [r for r in judged if r["garment"].endswith("Female_Knight_Legs")]
+    assert legs["verdict"]["p99"]["ok"] is True
 
 
 def test_the_layered_dress_follows_the_body_and_beats_its_authors_there(rows):

@@ -135,11 +135,12 @@ def test_lone_candidates_are_dropped():
     lonely = np.zeros(len(V), dtype=bool)
     lonely[np.flatnonzero(facing & (np.abs(V[:, 1] - 0.2) < 0.02))[::6]] = True
     m = {"cos": np.where(lonely, -1.0, 1.0), "inside": np.zeros(len(V), bool),
-         "within_distance": lonely.copy(), "within_angle": ~lonely, "matched": np.zeros(len(V), bool)}
+         "within_distance": lonely.copy(), "within_angle": ~lonely, "matched": np.zeros(len(V), bool),
+         "sq_dist": np.full(len(V), 0.003 ** 2)}
     N = igl.per_vertex_normals(V, F)
-    assert layers.inner_layer_points(V, F, N, m, body, 0.02, 30.0).size == 0
+    assert layers.inner_layer_points(V, F, N, m, body, 0.02, 30.0, 0.01).size == 0
     m["matched"] = facing & ~lonely  # the same points amid matched neighbours are kept
-    kept = layers.inner_layer_points(V, F, N, m, body, 0.02, 30.0)
+    kept = layers.inner_layer_points(V, F, N, m, body, 0.02, 30.0, 0.01)
     assert np.array_equal(kept, np.flatnonzero(lonely))
 
 
@@ -263,8 +264,9 @@ def test_points_without_a_normal_are_never_inner_layers():
     inner = np.flatnonzero(facing & (np.abs(V[:, 1] - 0.2) < 0.02))
     N[inner] = 0.0
     m = {"cos": np.where(facing, -1.0, 1.0), "inside": np.ones(len(V), bool),
-         "within_distance": np.ones(len(V), bool), "within_angle": ~facing, "matched": ~facing}
-    kept = layers.inner_layer_points(V, F, N, m, body, 0.02, 30.0)
+         "within_distance": np.ones(len(V), bool), "within_angle": ~facing, "matched": ~facing,
+         "sq_dist": np.full(len(V), 0.003 ** 2)}
+    kept = layers.inner_layer_points(V, F, N, m, body, 0.02, 30.0, 0.01)
     assert kept.size > 0 and not np.isin(inner, kept).any()
 
 
@@ -275,3 +277,18 @@ def test_inpaint_mask_wins_over_inner_layers():
     result = transfer_weights(Vb, Fb, Wb, V, F, inpaint_mask=mask)
     assert not result.inner_layer[mask].any() and result.inpainted[mask].all()
     assert result.inner_layer[facing & ~mask & (V[:, 1] > 0.22) & (V[:, 1] < 0.29)].all()
+
+
+@pytest.mark.parametrize("facing_radius, in_contact", [(0.165, True), (0.182, False)])
+def test_only_an_inner_layer_in_contact_copies_the_body(facing_radius, in_contact):
+    # A thick piece whose inner side stands off the body (a pad round a bent knee)
+    # tears where it copies the body; an inner layer lies on it.
+    Vb, Fb, Wb = tube_body()
+    V, F, facing = hemmed_tube(radius=0.19, facing_radius=facing_radius)
+    result = transfer_weights(Vb, Fb, Wb, V, F)
+    D, gap = result.max_distance, facing_radius - 0.15
+    contact = TransferSettings().contact_width * D
+    assert (gap < contact) if in_contact else (contact < gap < D)
+    inner = facing & (V[:, 1] > 0.11) & (V[:, 1] < 0.29)
+    assert result.rejected_angle[inner].all() != in_contact
+    assert result.inner_layer[inner].all() if in_contact else not result.inner_layer.any()

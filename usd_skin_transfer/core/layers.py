@@ -4,7 +4,10 @@ A garment modelled with thickness (a closed hem, a lined bodice) has an inner
 layer whose normals face the body: the angle test rejects it, though it lies
 on the body and must follow it. Such a point is matched anyway when
 
-* it is within D of the body and its angle test failed;
+* it is in contact with the body (within ``contact_width`` × D, where the pull
+  and the smoothing also treat points as lying on it) and its angle test failed:
+  an inner layer lies on the body, and a thick piece's inner side standing off it
+  (a closed knee pad round a bent knee) tears when it copies the body there;
 * its normal opposes the body's within θ (it faces the body), or it lies
   inside the body (the inner layer sinks into it);
 * the garment's own outer layer lies behind it: a ray from it along its
@@ -186,7 +189,7 @@ def neighbour_support(F, n, matched, points):
     return (ring @ matched.astype(np.float64)) / np.maximum(degree, 1)
 
 
-def inner_layer_points(V, F, N, m, body, max_distance, max_angle):
+def inner_layer_points(V, F, N, m, body, max_distance, max_angle, contact_distance):
     """Vertices to match as an inner layer (see the module docstring).
 
     Parameters
@@ -204,6 +207,8 @@ def inner_layer_points(V, F, N, m, body, max_distance, max_angle):
         D.
     max_angle : float
         θ in degrees.
+    contact_distance : float
+        How close to the body a point must be to count as lying on it.
 
     Returns
     -------
@@ -211,7 +216,8 @@ def inner_layer_points(V, F, N, m, body, max_distance, max_angle):
     """
     facing_body = -m["cos"] >= np.cos(np.radians(max_angle)) - 1e-12
     defined = np.abs(N).sum(axis=1) > 0  # an undefined normal gives no ray to cast
-    candidates = np.flatnonzero(m["within_distance"] & ~m["within_angle"] & (facing_body | m["inside"]) & defined)
+    in_contact = m["within_distance"] & (m["sq_dist"] <= contact_distance * contact_distance)
+    candidates = np.flatnonzero(in_contact & ~m["within_angle"] & (facing_body | m["inside"]) & defined)
     if candidates.size == 0:
         return candidates
     reach = LAYER_REACH * max_distance

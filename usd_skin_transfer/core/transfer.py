@@ -79,10 +79,15 @@ class _Solve:
         self.regions = neighbourhood.SmoothingRegions(V, F, max_distance, jit.worth_it(len(F)))
 
     def _orient_pieces(self, normals):
-        # A piece whose near-body normals mostly oppose the body's was wound inwards.
+        # A piece whose near-body normals mostly oppose the body's was wound inwards,
+        # unless it is closed: then its winding says where its outside is (a knee pad
+        # wrapped round the knee faces the body from its inner side).
         near = self.m["within_distance"] & (self.labels >= 0)
         vote = np.bincount(self.labels[near], weights=self.m["cos"][near], minlength=self.count)
         flip = vote < 0
+        if flip.any():
+            volumes = cleanup.enclosed_volumes(self.V, self.F_oriented, self.labels, np.flatnonzero(flip))
+            flip[np.flatnonzero(flip)] = ~(volumes > 0)
         if flip.any():
             sign = np.where((self.labels >= 0) & flip[np.maximum(self.labels, 0)], -1.0, 1.0)
             self.m["cos"] = self.m["cos"] * sign
@@ -97,7 +102,7 @@ class _Solve:
         inner = np.zeros(len(self.V), dtype=bool)
         if self.settings.inner_layers:
             inner[layers.inner_layer_points(self.V, self.F_oriented, normals, self.m, body, self.D,
-                                            self.settings.max_angle)] = True
+                                            self.settings.max_angle, self.settings.contact_width * self.D)] = True
             inner &= ~mask  # the artist's inpaint mask wins
             self.m["within_angle"] = self.m["within_angle"] | inner
             self.m["matched"] = self.m["matched"] | inner

@@ -1,0 +1,88 @@
+"""Closed pieces keep their outside: the near-body vote never turns them inside out."""
+
+import numpy as np
+import pytest
+
+from meshes import body_weights, grid_tube
+from usd_skin_transfer import transfer_weights
+from usd_skin_transfer.core import cleanup
+
+CUBE_V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]], float)
+# Outward winding (counter-clockwise seen from outside).
+CUBE_F = np.array([[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7], [0, 1, 5], [0, 5, 4],
+                   [1, 2, 6], [1, 6, 5], [2, 3, 7], [2, 7, 6], [3, 0, 4], [3, 4, 7]])
+
+
+def sphere(centre, radius, n_lat=12, n_lon=24):
+    """A closed latitude-longitude sphere, outward winding: (n,3) points, (m,3) faces."""
+    lat = np.linspace(0, np.pi, n_lat + 1)[1:-1]
+    lon = np.linspace(0, 2 * np.pi, n_lon, endpoint=False)
+    ring = np.stack([np.sin(lat)[:, None] * np.cos(lon), np.cos(lat)[:, None] + 0 * lon,
+                     np.sin(lat)[:, None] * np.sin(lon)], axis=-1).reshape(-1, 3)
+    V = np.vstack([[0, 1, 0], ring, [0, -1, 0]]) * radius + centre
+    south, idx = len(V) - 1, 1 + np.arange(len(ring)).reshape(len(lat), n_lon)
+    F = [[0, idx[0, (j + 1) % n_lon], idx[0, j]] for j in range(n_lon)]
+    for i in range(len(lat) - 1):
+        for j in range(n_lon):
+            a, b = idx[i, j], idx[i, (j + 1) % n_lon]
+            c, d = idx[i + 1, j], idx[i + 1, (j + 1) % n_lon]
+            F += [[a, b, d], [a, d, c]]
+    F += [[south, idx[-1, j], idx[-1, (j + 1) % n_lon]] for j in range(n_lon)]
+    return V, np.asarray(F, dtype=np.int64)
+
+
+def volumes(V, F, pieces=None):
+    labels, count = cleanup.vertex_components(F, len(V))
+    return cleanup.enclosed_volumes(V, F, labels, np.arange(count) if pieces is None else np.asarray(pieces))
+
+
+def test_a_closed_cube_encloses_its_volume_with_its_winding():
+    assert volumes(CUBE_V, CUBE_F) == pytest.approx([1.0])
+    assert volumes(CUBE_V, CUBE_F[:, ::-1]) == pytest.approx([-1.0])
+    assert volumes(CUBE_V * 2.0 + 1e6, CUBE_F) == pytest.approx([8.0], rel=1e-9)  # far off: digits kept
+
+
+def test_an_open_or_non_manifold_piece_encloses_nothing():
+    assert np.isnan(volumes(CUBE_V, CUBE_F[:-1])).all()
+    extra = np.vstack([CUBE_V, [[0.5, -1.0, 0.5]]])
+    fin = np.vstack([CUBE_F, [[0, 1, 8]]])  # a third face on the edge 0-1
+    assert np.isnan(volumes(extra, fin)).all()
+
+
+def test_only_the_pieces_asked_for_are_measured():
+    V = np.vstack([CUBE_V, CUBE_V * 3.0 + 5.0])
+    F = np.vstack([CUBE_F[:-1], CUBE_F + 8])  # an open cube, then a closed one of volume 27
+    got = volumes(V, F, [1])
+    assert got == pytest.approx([27.0])
+    both = volumes(V, F)
+    assert np.isnan(both[0]) and both[1] == pytest.approx(27.0)
+
+
+def body():
+    Vb, Fb = grid_tube(48, 40, 0.15, 1.0, depth=1.0)
+    return Vb, Fb, body_weights(Vb)
+
+
+def test_a_closed_pad_against_the_body_is_not_turned_inside_out():
+    # The pad's side that touches the body faces it, as a closed solid's does: the
+    # near-body vote says "wound inwards", its enclosed volume says otherwise.
+    Vb, Fb, Wb = body()
+    Vp, Fp = sphere(np.array([0.19, 0.5, 0.0]), 0.04)
+    assert volumes(Vp, Fp) == pytest.approx([4 / 3 * np.pi * 0.04 ** 3], rel=0.05)
+    result = transfer_weights(Vb, Fb, Wb, Vp, Fp)
+    assert result.flipped_pieces == 0
+    assert not result.matched[Vp[:, 0] < 0.155].any()  # its body side faces the body: not a copy
+
+
+def test_the_same_pad_with_a_hole_is_turned_as_the_vote_says():
+    Vb, Fb, Wb = body()
+    Vp, Fp = sphere(np.array([0.19, 0.5, 0.0]), 0.04)
+    far_side = Vp[Fp].mean(axis=1)[:, 0] > 0.225
+    result = transfer_weights(Vb, Fb, Wb, Vp, Fp[~far_side])  # open on the side away from the body
+    assert result.flipped_pieces == 1
+
+
+def test_a_piece_wound_one_way_on_both_sides_of_an_edge_is_not_closed():
+    flipped = CUBE_F.copy()
+    flipped[0] = flipped[0, ::-1]  # every edge still shared by two faces, one of them run the same way
+    assert np.isnan(volumes(CUBE_V, flipped)).all()
