@@ -43,7 +43,8 @@ _SETTING_FLAGS = (
     ("--closest-prior", "closest_prior", dict(type=float, metavar="MU",
      help="pull of inpainted points toward their closest-point weights (0: pure inpainting)")),
     ("--contact-width", "contact_width", dict(type=float, metavar="W",
-     help="points within W x D of the body are in contact: the pull fades over it, smoothing leaves them")),
+     help="points within W x D of the body are in contact: the pull fades over it, smoothing leaves them, "
+          "only they can be inner layers")),
     ("--island-policy", "island_policy", dict(choices=ISLAND_POLICIES,
      help="fallback for garment pieces with no matched point")),
     ("--solver", "solver", dict(choices=SOLVERS, help="sparse Cholesky backend")),

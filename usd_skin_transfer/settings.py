@@ -97,8 +97,8 @@ class TransferSettings:
         docs/quality.md.
     contact_width : float
         w above, as a fraction of D: points within w·D of the body are in
-        contact. The pull fades over that width, and smoothing leaves them alone
-        (it ramps in from w·D to D).
+        contact. The pull fades over that width, smoothing leaves them alone
+        (it ramps in from w·D to D), and only they can be matched as inner layers.
     island_policy : str
         Fallback for garment pieces with no matched vertex; see ``ISLAND_POLICIES``.
     solver : str
