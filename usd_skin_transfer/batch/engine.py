@@ -22,6 +22,7 @@ import dataclasses
 import logging
 import multiprocessing
 import os
+import time
 import uuid
 
 from .. import __version__
@@ -148,6 +149,32 @@ def _local_cluster(workers, worker_memory, debug):
                         silence_logs=logging.WARNING if debug else logging.ERROR)
 
 
+#: How long a closing embedded cluster waits for nannies to finish restarting dead workers.
+_SETTLE_SECONDS = 15.0
+
+
+@contextlib.contextmanager
+def _closed_after(cluster, workers):
+    """``cluster`` for the block, closed after it even where Dask's shutdown trips.
+
+    A nanny still restarting a worker that died (the task that killed it has been
+    reported already) can fail the cluster's close with "can only join a started
+    process" (dask/distributed#3955), and a second close then waits forever. So
+    the close waits for the restarted workers to register first, and a close that
+    still fails does not fail the batch: every stage's outcome is known by then.
+    """
+    try:
+        yield cluster
+    finally:
+        deadline = time.monotonic() + _SETTLE_SECONDS
+        while len(cluster.scheduler_info.get("workers", {})) < workers and time.monotonic() < deadline:
+            time.sleep(0.1)
+        try:
+            cluster.close()
+        except Exception as exc:  # noqa: BLE001 - Dask's own shutdown race, after the work
+            log.debug("closing the embedded Dask cluster: %s: %s", type(exc).__name__, exc)
+
+
 def _setup_workers(client, quality):
     from .worker import WorkerSetup
 
@@ -209,7 +236,7 @@ def engine(workers=None, scheduler=None, *, stage_memory=None, retries=2, qualit
             count = workers or default_workers()
             worker_memory = int(stage_memory / _TERMINATE_FRACTION * 1.05) if stage_memory else None
             stack.enter_context(_configure(retries, worker_memory))
-            cluster = stack.enter_context(_local_cluster(count, worker_memory, debug))
+            cluster = stack.enter_context(_closed_after(_local_cluster(count, worker_memory, debug), count))
             client = stack.enter_context(Client(cluster))
         _setup_workers(client, quality)
         running = Engine(client, scheduler or client.scheduler.address, count)
