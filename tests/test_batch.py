@@ -197,6 +197,36 @@ def test_variant_wardrobes_bind_every_selection_and_resume(tmp_path):
     assert main(argv + ["--variants", "selected", "--force"]) == 0
 
 
+class _TrippingCluster:
+    """Stands in for a LocalCluster whose close hits Dask's nanny race after the work."""
+
+    def __init__(self, registered_after):
+        self.polls, self.registered_after, self.closed = 0, registered_after, 0
+
+    @property
+    def scheduler_info(self):
+        self.polls += 1
+        return {"workers": dict.fromkeys(range(2 if self.polls > self.registered_after else 1))}
+
+    def close(self):
+        self.closed += 1
+        raise AssertionError("can only join a started process")
+
+
+def test_the_embedded_cluster_waits_for_restarted_workers_and_a_tripped_close_is_no_failure(caplog):
+    from usd_skin_transfer.batch import engine
+
+    cluster = _TrippingCluster(registered_after=3)
+    with caplog.at_level("DEBUG", logger=engine.__name__):
+        with engine._closed_after(cluster, 2) as inside:
+            assert inside is cluster
+    assert cluster.polls == 4 and cluster.closed == 1       # waited for the second worker, closed once
+    assert "can only join a started process" in caplog.text
+    with pytest.raises(KeyError):                            # the block's own error still propagates
+        with engine._closed_after(_TrippingCluster(0), 2):
+            raise KeyError("from the block")
+
+
 def test_a_stage_whose_every_worker_dies_is_reported_failed(tmp_path):
     from usd_skin_transfer.batch.engine import engine
     from usd_skin_transfer.batch.stages import find_stages
