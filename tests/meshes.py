@@ -32,6 +32,12 @@ def body_weights(V, n_joints=4, height=1.0):
     return W / W.sum(axis=1, keepdims=True)
 
 
+def tube_body():
+    """A round tube body of radius 0.15 along +Y with 4 joints: (n,3) points, (m,3) faces, (n,4) weights."""
+    Vb, Fb = grid_tube(48, 40, 0.15, 1.0, depth=1.0)
+    return Vb, Fb, body_weights(Vb)
+
+
 def body_and_garment():
     """A tube body with 4 joints and a looser, partly flared tube garment."""
     Vb, Fb = grid_tube(40, 40, 0.15, 1.0)

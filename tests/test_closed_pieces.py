@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from meshes import body_weights, grid_tube
+from meshes import tube_body
 from usd_skin_transfer import transfer_weights
 from usd_skin_transfer.core import cleanup
 
@@ -58,15 +58,10 @@ def test_only_the_pieces_asked_for_are_measured():
     assert np.isnan(both[0]) and both[1] == pytest.approx(27.0)
 
 
-def body():
-    Vb, Fb = grid_tube(48, 40, 0.15, 1.0, depth=1.0)
-    return Vb, Fb, body_weights(Vb)
-
-
 def test_a_closed_pad_against_the_body_is_not_turned_inside_out():
     # The pad's side that touches the body faces it, as a closed solid's does: the
     # near-body vote says "wound inwards", its enclosed volume says otherwise.
-    Vb, Fb, Wb = body()
+    Vb, Fb, Wb = tube_body()
     Vp, Fp = sphere(np.array([0.19, 0.5, 0.0]), 0.04)
     assert volumes(Vp, Fp) == pytest.approx([4 / 3 * np.pi * 0.04 ** 3], rel=0.05)
     result = transfer_weights(Vb, Fb, Wb, Vp, Fp)
@@ -75,7 +70,7 @@ def test_a_closed_pad_against_the_body_is_not_turned_inside_out():
 
 
 def test_the_same_pad_with_a_hole_is_turned_as_the_vote_says():
-    Vb, Fb, Wb = body()
+    Vb, Fb, Wb = tube_body()
     Vp, Fp = sphere(np.array([0.19, 0.5, 0.0]), 0.04)
     far_side = Vp[Fp].mean(axis=1)[:, 0] > 0.225
     result = transfer_weights(Vb, Fb, Wb, Vp, Fp[~far_side])  # open on the side away from the body

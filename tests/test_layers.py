@@ -7,7 +7,7 @@ from pxr import Sdf, Usd
 
 import usdbuild
 
-from meshes import body_weights, grid_tube
+from meshes import body_weights, grid_tube, tube_body
 from usd_skin_transfer import TransferSettings, transfer_stage, transfer_weights
 from usd_skin_transfer.core import layers
 from usd_skin_transfer.core.matching import BodySurface
@@ -47,11 +47,6 @@ def hemmed_tube(n_around=48, n_outer=30, n_facing=8, radius=0.16, facing_radius=
     facing = np.zeros(len(V), dtype=bool)
     facing[n_outer * n_around:] = True
     return V, np.asarray(F, dtype=np.int64), facing
-
-
-def tube_body():
-    Vb, Fb = grid_tube(48, 40, 0.15, 1.0, depth=1.0)
-    return Vb, Fb, body_weights(Vb)
 
 
 def test_hemmed_tube_is_wound_consistently():

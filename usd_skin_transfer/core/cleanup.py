@@ -242,7 +242,8 @@ def vertex_components(F, n):
 def enclosed_volumes(V, F, labels, pieces):
     """Signed volume each piece encloses, where it is closed.
 
-    A closed piece (every edge shared by exactly two of its faces) has an inside
+    A closed piece (every edge shared by exactly two of its faces, which run along
+    it in opposite directions) has an inside
     and an outside whatever lies near it: positive when its faces wind outwards.
 
     Parameters

@@ -55,6 +55,8 @@ class _Solve:
 
     def __init__(self, body, V, F, settings, max_distance, mask):
         self.V, self.F, self.settings, self.D = V, F, settings, max_distance
+        # Points this close lie on the body: pulled, left unsmoothed, may be inner layers.
+        self.contact_distance = settings.contact_width * max_distance
         self.timings = {}
         _stage("closest point")
         started = time.perf_counter()
@@ -85,9 +87,9 @@ class _Solve:
         near = self.m["within_distance"] & (self.labels >= 0)
         vote = np.bincount(self.labels[near], weights=self.m["cos"][near], minlength=self.count)
         flip = vote < 0
-        if flip.any():
-            volumes = cleanup.enclosed_volumes(self.V, self.F_oriented, self.labels, np.flatnonzero(flip))
-            flip[np.flatnonzero(flip)] = ~(volumes > 0)
+        candidates = np.flatnonzero(flip)
+        if candidates.size:
+            flip[candidates] = ~(cleanup.enclosed_volumes(self.V, self.F_oriented, self.labels, candidates) > 0)
         if flip.any():
             sign = np.where((self.labels >= 0) & flip[np.maximum(self.labels, 0)], -1.0, 1.0)
             self.m["cos"] = self.m["cos"] * sign
@@ -102,7 +104,7 @@ class _Solve:
         inner = np.zeros(len(self.V), dtype=bool)
         if self.settings.inner_layers:
             inner[layers.inner_layer_points(self.V, self.F_oriented, normals, self.m, body, self.D,
-                                            self.settings.max_angle, self.settings.contact_width * self.D)] = True
+                                            self.settings.max_angle, self.contact_distance)] = True
             inner &= ~mask  # the artist's inpaint mask wins
             self.m["within_angle"] = self.m["within_angle"] | inner
             self.m["matched"] = self.m["matched"] | inner
@@ -114,7 +116,7 @@ class _Solve:
         The Gaussian of width ``contact_width`` × D, lowered to reach zero at D:
         continuous, and nothing beyond D.
         """
-        reach = self.settings.contact_width * self.D
+        reach = self.contact_distance
         floor = np.exp(-(self.D / reach) ** 2)
         return np.maximum(np.exp(-self.m["sq_dist"] / (reach * reach)) - floor, 0.0) / (1.0 - floor)
 
