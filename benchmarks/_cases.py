@@ -9,6 +9,7 @@ import dataclasses
 import logging
 from pathlib import Path
 
+import igl
 import numpy as np
 import scipy.sparse as sp
 from pxr import Usd, UsdGeom, UsdSkel
@@ -276,16 +277,25 @@ def _vertex_normals(points, faces):
 
 
 def inflated(case, amount):
-    """The case with every garment moved ``amount`` × its D (5 % of its diagonal) along its normals.
+    """The case with every garment moved ``amount`` × its D (5 % of its diagonal) off the body.
 
     A looser fit of the same garment: fewer points match and more are inpainted,
-    while the authors' weights still fit its points.
+    while the authors' weights still fit its points. Each point moves along its
+    normal, turned to face away from the body where it faces it, so an inner layer
+    (its normals face the body) moves out with its outer layer instead of sinking
+    into the body: the garment keeps its thickness.
     """
     if amount == 0:
         return case
+    body = case.body
+    body_normals = igl.per_face_normals(body.points, body.faces.astype(np.int64), np.zeros(3))
     garments = []
     for g in case.garments:
         extent = np.ptp(g.points, axis=0)
         D = 0.05 * float(np.linalg.norm(extent))
-        garments.append(Mesh(g.path, g.points + amount * D * _vertex_normals(g.points, g.faces), g.faces))
+        normals = _vertex_normals(g.points, g.faces)
+        _, face, _ = igl.point_mesh_squared_distance(g.points, body.points, body.faces.astype(np.int64))
+        facing_body = np.einsum("ij,ij->i", normals, body_normals[face]) < 0
+        normals[facing_body] *= -1
+        garments.append(Mesh(g.path, g.points + amount * D * normals, g.faces))
     return dataclasses.replace(case, garments=garments)
