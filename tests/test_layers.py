@@ -3,6 +3,7 @@
 import igl
 import numpy as np
 import pytest
+import scipy.sparse as sp
 from pxr import Sdf, Usd
 
 import usdbuild
@@ -111,7 +112,7 @@ def test_a_limb_behind_a_sleeve_is_not_an_outer_layer(with_arm):
     torso_side = np.flatnonzero((Vs[:, 0] < 0.17) & (Vs[:, 1] > 0.05) & (Vs[:, 1] < 0.95))
     assert torso_side.size >= 20
     # The sleeve's far side lies 9 cm behind its torso side: within reach 0.1 in both cases.
-    behind = layers.outer_layer_behind(layers.RayTarget(Vs, Fs), N, torso_side, 0.1,
+    behind, _ = layers.outer_layer_behind(layers.RayTarget(Vs, Fs), N, torso_side, 0.1,
                                        layers.RayTarget(body.V, body.F, body.igl_tree()))
     assert not behind.any() if with_arm else behind.all()
 
@@ -123,13 +124,73 @@ def test_sleeve_around_an_arm_gets_no_inner_layer():
     assert not result.inner_layer.any()       # ... but has the arm behind it
 
 
+def pad_between_legs():
+    """Two leg tubes, one joint each, and a thin closed pad squeezed between them.
+
+    Each side of the pad faces one leg 1 cm off it (opposite normals), and behind
+    it, along its inward normal, lies the pad's other side, over the other leg.
+    Closed and wound outwards, the pad keeps its outside.
+    """
+    Vl, Fl = grid_tube(32, 30, 0.1, 1.0, depth=1.0)
+    Vb = np.vstack([Vl + [-0.135, 0.0, 0.0], Vl + [0.135, 0.0, 0.0]])
+    Fb = np.vstack([Fl, Fl + len(Vl)])
+    Wb = np.zeros((len(Vb), 2))
+    Wb[:len(Vl), 0] = Wb[len(Vl):, 1] = 1.0
+    Vp, Fp = closed_ellipsoid(48, 40)
+    return Vb, Fb, Wb, Vp * [0.025, 0.3, 0.1] + [0.0, 0.5, 0.0], Fp
+
+
+def closed_ellipsoid(n_around, n_rings):
+    """A unit sphere of latitude rings and two poles, wound outwards: (n,3) points, (m,3) faces."""
+    lat = np.linspace(0, np.pi, n_rings + 2)[1:-1]
+    theta = np.linspace(0, 2 * np.pi, n_around, endpoint=False)
+    LAT, TH = np.meshgrid(lat, theta, indexing="ij")
+    rings_xyz = np.stack([np.sin(LAT) * np.cos(TH), np.cos(LAT), np.sin(LAT) * np.sin(TH)], -1).reshape(-1, 3)
+    V = np.vstack([[0.0, 1.0, 0.0], rings_xyz, [0.0, -1.0, 0.0]])
+    rings = 1 + np.arange(n_rings * n_around).reshape(n_rings, n_around)
+    F = [[0, rings[0][(j + 1) % n_around], rings[0][j]] for j in range(n_around)]
+    for i in range(n_rings - 1):
+        F += _strip(rings[i + 1], rings[i])
+    F += [[len(V) - 1, rings[-1][j], rings[-1][(j + 1) % n_around]] for j in range(n_around)]
+    return V, np.asarray(F, dtype=np.int64)
+
+
+def test_a_pad_between_two_legs_copies_neither_side():
+    Vb, Fb, Wb, Vp, Fp = pad_between_legs()
+    result = transfer_weights(Vb, Fb, Wb, Vp, Fp)
+    assert result.rejected_angle.sum() >= 40  # both sides face a leg ...
+    assert not result.inner_layer.any()       # ... but the layer behind each lies over the other
+
+
+def test_without_the_same_body_rule_the_pad_copies_both_legs(monkeypatch):
+    Vb, Fb, Wb, Vp, Fp = pad_between_legs()
+    monkeypatch.setattr(layers, "over_same_body", lambda body, weights, points: np.ones(len(points), bool))
+    inner = transfer_weights(Vb, Fb, Wb, Vp, Fp).inner_layer
+    assert (inner & (Vp[:, 0] > 0)).sum() >= 20 and (inner & (Vp[:, 0] < 0)).sum() >= 20
+
+
+def _closest_weights(body, points):
+    """(q,J) csr body weights at the closest body point of each of ``points``."""
+    _, face, closest = body.closest_points(points)
+    return body.interpolate(face, body.barycentric(face, closest))[0]
+
+
+def test_over_same_body_needs_most_of_the_weight_in_common():
+    Vb, Fb, Wb = tube_body()
+    body = BodySurface(Vb, Fb, Wb)
+    points = np.array([[0.16, 0.1, 0.0], [0.16, 0.9, 0.0]])  # beside the lowest and the highest joint
+    low = _closest_weights(body, points[:1])
+    assert layers.over_same_body(body, sp.vstack([low, low]).tocsr(), points).tolist() == [True, False]
+
+
 def test_lone_candidates_are_dropped():
     Vb, Fb, Wb = tube_body()
     V, F, facing = hemmed_tube()
     body = BodySurface(Vb, Fb, Wb)
     lonely = np.zeros(len(V), dtype=bool)
     lonely[np.flatnonzero(facing & (np.abs(V[:, 1] - 0.2) < 0.02))[::6]] = True
-    m = {"cos": np.where(lonely, -1.0, 1.0), "inside": np.zeros(len(V), bool),
+    m = {"weights": _closest_weights(body, V), "cos": np.where(lonely, -1.0, 1.0),
+         "inside": np.zeros(len(V), bool),
          "within_distance": lonely.copy(), "within_angle": ~lonely, "matched": np.zeros(len(V), bool),
          "sq_dist": np.full(len(V), 0.003 ** 2)}
     N = igl.per_vertex_normals(V, F)
@@ -258,7 +319,8 @@ def test_points_without_a_normal_are_never_inner_layers():
     N = igl.per_vertex_normals(V, F)
     inner = np.flatnonzero(facing & (np.abs(V[:, 1] - 0.2) < 0.02))
     N[inner] = 0.0
-    m = {"cos": np.where(facing, -1.0, 1.0), "inside": np.ones(len(V), bool),
+    m = {"weights": _closest_weights(body, V), "cos": np.where(facing, -1.0, 1.0),
+         "inside": np.ones(len(V), bool),
          "within_distance": np.ones(len(V), bool), "within_angle": ~facing, "matched": ~facing,
          "sq_dist": np.full(len(V), 0.003 ** 2)}
     kept = layers.inner_layer_points(V, F, N, m, body, 0.02, 30.0, 0.01)

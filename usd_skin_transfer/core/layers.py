@@ -14,6 +14,10 @@ on the body and must follow it. Such a point is matched anyway when
   negative normal meets a garment face turned the same way as the ray within
   ``LAYER_REACH`` × D, without entering the body first (a sleeve facing the torso
   has the arm behind it, not a layer);
+* that outer layer lies over the same body: the body's weights at the two
+  layers' closest points have most of their weight in common. At the crotch of
+  loose trousers, a leg's side facing the other thigh can have its own leg's
+  far side behind it, over its own thigh; copying the other thigh there tears;
 * at least half of its mesh neighbours are matched with it: a lone point that
   copies the body amid inpainted ones makes a spike in the weights.
 
@@ -29,6 +33,8 @@ from ..settings import TOLERANCES
 
 #: How far behind a point its outer layer may lie, in D.
 LAYER_REACH = 2.0
+#: Weight the body beneath an inner layer and beneath its outer layer must share: most of it.
+SAME_BODY_SHARE = 0.5
 #: Share of a point's mesh neighbours that must be matched for it to be kept.
 NEIGHBOUR_SUPPORT = 0.5
 # Grids for the face culling stay below this many cells (more: no culling).
@@ -131,14 +137,19 @@ def outer_layer_behind(garment, N, points, reach, body):
 
     Returns
     -------
-    (q,) bool array
+    layered : (q,) bool array
+    outer : (q,3) float array
+        Where each point's ray meets the outer layer (the point itself where it does not).
     """
     behind = -N[points]
     origins = garment.V[points] + (TOLERANCES.ray_offset * reach) * behind
-    layered, missed = _layer_behind(garment, body, origins, behind, reach)
+    layered, missed, t = _layer_behind(garment, body, origins, behind, reach)
     if missed.any():  # a ray exactly through a mesh edge can slip between its faces: tilt it once
-        layered[missed], _ = _layer_behind(garment, body, origins[missed], _tilted(behind[missed]), reach)
-    return layered
+        tilted = _tilted(behind[missed])
+        layered[missed], _, t_tilted = _layer_behind(garment, body, origins[missed], tilted, reach)
+        behind[missed], t[missed] = tilted, t_tilted
+    outer = origins + np.where(np.isfinite(t), t, 0.0)[:, None] * behind
+    return layered, outer
 
 
 def _tilted(directions):
@@ -151,7 +162,7 @@ def _tilted(directions):
 
 
 def _layer_behind(garment, body, origins, directions, reach):
-    """(layered, missed): an outer garment face first along each ray, no body entered before it."""
+    """(layered, missed, t): an outer garment face first along each ray, no body entered before it."""
     face, t = garment.first_hits(origins, directions, reach)
     hit = face >= 0
     outer = np.zeros(len(origins), dtype=bool)
@@ -162,7 +173,27 @@ def _layer_behind(garment, body, origins, directions, reach):
     # Leaving the body is fine (the point sits inside it); entering it means a limb lies behind.
     entered[struck] = np.einsum("ij,ij->i", face_normals(body.V, body.F[body_face[struck]]),
                                 directions[struck]) < 0
-    return outer & ~(entered & (body_t < t)), ~hit
+    return outer & ~(entered & (body_t < t)), ~hit, t
+
+
+def over_same_body(body, inner_weights, outer_points):
+    """Whether the body beneath each outer-layer point is the body beneath its inner layer.
+
+    Parameters
+    ----------
+    body : BodySurface
+    inner_weights : (q,J) scipy.sparse.csr_matrix
+        The body's weights at each inner-layer point's closest point.
+    outer_points : (q,3) float array
+
+    Returns
+    -------
+    (q,) bool array: the two have at least ``SAME_BODY_SHARE`` of their weight in common
+    """
+    _, face, closest = body.closest_points(outer_points)
+    outer_weights, _ = body.interpolate(face, body.barycentric(face, closest))
+    shared = inner_weights.minimum(outer_weights).sum(axis=1)
+    return np.asarray(shared).ravel() >= SAME_BODY_SHARE
 
 
 def neighbour_support(F, n, matched, points):
@@ -200,8 +231,8 @@ def inner_layer_points(V, F, N, m, body, max_distance, max_angle, contact_distan
     N : (n,3) float array
         Unit vertex normals, oriented like ``F``.
     m : dict
-        The match of :func:`.matching.match` for these normals (``cos``,
-        ``inside``, ``within_distance``, ``within_angle``, ``matched``).
+        The match of :func:`.matching.match` for these normals (``weights``,
+        ``cos``, ``inside``, ``within_distance``, ``within_angle``, ``matched``).
     body : BodySurface
     max_distance : float
         D.
@@ -222,7 +253,9 @@ def inner_layer_points(V, F, N, m, body, max_distance, max_angle, contact_distan
         return candidates
     reach = LAYER_REACH * max_distance
     garment = RayTarget(V, F[faces_near(V, F, candidates, reach)])
-    layered = outer_layer_behind(garment, N, candidates, reach, RayTarget(body.V, body.F, body.igl_tree()))
+    body_target = RayTarget(body.V, body.F, body.igl_tree())
+    layered, outer = outer_layer_behind(garment, N, candidates, reach, body_target)
+    layered[layered] = over_same_body(body, m["weights"][candidates[layered]], outer[layered])
     accepted = candidates[layered]
     if accepted.size == 0:
         return accepted
