@@ -239,53 +239,6 @@ def vertex_components(F, n):
     return labels, count
 
 
-def enclosed_volumes(V, F, labels, pieces):
-    """Signed volume each piece encloses, where it is closed.
-
-    A closed piece (every edge shared by exactly two of its faces, which run along
-    it in opposite directions) has an inside
-    and an outside whatever lies near it: positive when its faces wind outwards.
-
-    Parameters
-    ----------
-    V : (n,3) float array
-    F : (m,3) int array, consistently wound within each piece
-    labels : (n,) int array
-        Piece of every vertex (:func:`vertex_components`).
-    pieces : (p,) int array
-        The pieces to measure.
-
-    Returns
-    -------
-    volumes : (p,) float64 array, NaN for a piece with an open or non-manifold edge
-    """
-    rank = np.full(int(labels.max(initial=-1)) + 1, -1)
-    rank[pieces] = np.arange(len(pieces))
-    F = F[rank[labels[F[:, 0]]] >= 0]
-    piece = rank[labels[F[:, 0]]]
-    tail, head = F.ravel(), np.roll(F, -1, axis=1).ravel()
-    # Undirected edge key, then its direction in the lowest bit: a closed piece uses
-    # every edge twice, once each way.
-    keys = np.sort((np.minimum(tail, head) * len(V) + np.maximum(tail, head)) * 2 + (tail < head))
-    edge = keys >> 1
-    starts = np.flatnonzero(np.concatenate([[True], edge[1:] != edge[:-1], [True]]))
-    first = starts[:-1]
-    twice_each_way = (np.diff(starts) == 2) & (keys[first] != keys[np.minimum(first + 1, len(keys) - 1)])
-    open_piece = np.zeros(len(pieces), dtype=bool)
-    open_piece[rank[labels[edge[first[~twice_each_way]] // len(V)]]] = True
-    if open_piece.all():  # the usual candidate: an open garment wound inwards
-        return np.full(len(pieces), np.nan)
-    # About each piece's own centre (of its faces' first corners), so a piece far
-    # from the origin keeps its digits.
-    sizes = np.maximum(np.bincount(piece, minlength=len(pieces)), 1)
-    corner = V[F[:, 0]]
-    centre = np.stack([np.bincount(piece, weights=corner[:, d], minlength=len(pieces)) for d in range(3)], 1)
-    centre = (centre / sizes[:, None])[piece]
-    a, b, c = corner - centre, V[F[:, 1]] - centre, V[F[:, 2]] - centre
-    volumes = np.bincount(piece, weights=np.einsum("ij,ij->i", a, np.cross(b, c)), minlength=len(pieces)) / 6.0
-    return np.where(open_piece, np.nan, volumes)
-
-
 def _dense_ranks(labels, selected):
     """Rank of each selected label among the distinct selected labels; -1 elsewhere.
 

@@ -220,6 +220,31 @@ def neighbour_support(F, n, matched, points):
     return (ring @ matched.astype(np.float64)) / np.maximum(degree, 1)
 
 
+def layered_points(V, F, N, points, body, max_distance):
+    """Which of ``points`` have the garment's outer layer behind them, within ``LAYER_REACH`` × D.
+
+    Parameters
+    ----------
+    V : (n,3) float array
+    F : (m,3) int array
+        Consistently oriented triangles.
+    N : (n,3) float array
+        Unit vertex normals, oriented like ``F``.
+    points : (q,) int array
+    body : BodySurface
+    max_distance : float
+        D.
+
+    Returns
+    -------
+    layered : (q,) bool array
+    outer : (q,3) float array, as :func:`outer_layer_behind`'s
+    """
+    reach = LAYER_REACH * max_distance
+    garment = RayTarget(V, F[faces_near(V, F, points, reach)])
+    return outer_layer_behind(garment, N, points, reach, RayTarget(body.V, body.F, body.igl_tree()))
+
+
 def inner_layer_points(V, F, N, m, body, max_distance, max_angle, contact_distance):
     """Vertices to match as an inner layer (see the module docstring).
 
@@ -251,10 +276,7 @@ def inner_layer_points(V, F, N, m, body, max_distance, max_angle, contact_distan
     candidates = np.flatnonzero(in_contact & ~m["within_angle"] & (facing_body | m["inside"]) & defined)
     if candidates.size == 0:
         return candidates
-    reach = LAYER_REACH * max_distance
-    garment = RayTarget(V, F[faces_near(V, F, candidates, reach)])
-    body_target = RayTarget(body.V, body.F, body.igl_tree())
-    layered, outer = outer_layer_behind(garment, N, candidates, reach, body_target)
+    layered, outer = layered_points(V, F, N, candidates, body, max_distance)
     layered[layered] = over_same_body(body, m["weights"][candidates[layered]], outer[layered])
     accepted = candidates[layered]
     if accepted.size == 0:

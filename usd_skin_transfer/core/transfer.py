@@ -11,7 +11,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
-from . import cleanup, influences, inpainting, islands, layers, neighbourhood, smoothing
+from . import cleanup, influences, inpainting, islands, layers, neighbourhood, smoothing, winding
 from .native import jit
 from ..errors import InputError, MeshError
 from .matching import BodySurface, angle_ok, match, vertex_normals
@@ -64,7 +64,7 @@ class _Solve:
         self.labels, self.count = cleanup.vertex_components(F, len(V))
         normals = vertex_normals(V, self.F_oriented)
         self.m = match(body, V, normals, max_distance, settings.max_angle, settings.allow_flipped_normals)
-        self.flipped_pieces, normals = self._orient_pieces(normals)
+        self.flipped_pieces, normals = self._orient_pieces(normals, body)
         self.timings["closest_point"] = time.perf_counter() - started
         started = time.perf_counter()
         self.inner_layer = self._inner_layers(body, normals, mask)
@@ -80,16 +80,8 @@ class _Solve:
         # Large meshes find the smoothing region beside the factorisation.
         self.regions = neighbourhood.SmoothingRegions(V, F, max_distance, jit.worth_it(len(F)))
 
-    def _orient_pieces(self, normals):
-        # A piece whose near-body normals mostly oppose the body's was wound inwards,
-        # unless it is closed: then its winding says where its outside is (a knee pad
-        # wrapped round the knee faces the body from its inner side).
-        near = self.m["within_distance"] & (self.labels >= 0)
-        vote = np.bincount(self.labels[near], weights=self.m["cos"][near], minlength=self.count)
-        flip = vote < 0
-        candidates = np.flatnonzero(flip)
-        if candidates.size:
-            flip[candidates] = ~(cleanup.enclosed_volumes(self.V, self.F_oriented, self.labels, candidates) > 0)
+    def _orient_pieces(self, normals, body):
+        flip = winding.inward_pieces(self.V, self.F_oriented, normals, self.labels, self.count, self.m, body, self.D)
         if flip.any():
             sign = np.where((self.labels >= 0) & flip[np.maximum(self.labels, 0)], -1.0, 1.0)
             self.m["cos"] = self.m["cos"] * sign

@@ -1,11 +1,11 @@
-"""Closed pieces keep their outside: the near-body vote never turns them inside out."""
+"""Which pieces are turned: closed pieces keep their outside, and inner layers do not vote."""
 
 import numpy as np
 import pytest
 
 from meshes import tube_body
 from usd_skin_transfer import transfer_weights
-from usd_skin_transfer.core import cleanup
+from usd_skin_transfer.core import cleanup, layers, winding
 
 CUBE_V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]], float)
 # Outward winding (counter-clockwise seen from outside).
@@ -33,7 +33,7 @@ def sphere(centre, radius, n_lat=12, n_lon=24):
 
 def volumes(V, F, pieces=None):
     labels, count = cleanup.vertex_components(F, len(V))
-    return cleanup.enclosed_volumes(V, F, labels, np.arange(count) if pieces is None else np.asarray(pieces))
+    return winding.enclosed_volumes(V, F, labels, np.arange(count) if pieces is None else np.asarray(pieces))
 
 
 def test_a_closed_cube_encloses_its_volume_with_its_winding():
@@ -81,3 +81,53 @@ def test_a_piece_wound_one_way_on_both_sides_of_an_edge_is_not_closed():
     flipped = CUBE_F.copy()
     flipped[0] = flipped[0, ::-1]  # every edge still shared by two faces, one of them run the same way
     assert np.isnan(volumes(CUBE_V, flipped)).all()
+
+
+def lined_top(n_around=48, n_rings=20, inner_radius=0.16, outer_radius=(0.18, 0.26), y0=0.2, height=0.6):
+    """A loose flared tube with a lining, joined at the hem, open at the top; wound outwards.
+
+    Its lining lies 1 cm off the tube body (within the contact width) and faces it.
+    Its outer side flares from 3 cm off the body at the top to 11 cm at the hem:
+    beyond D for most of its height, so most points near the body are the lining's.
+
+    Returns
+    -------
+    V : (n,3) float array
+    F : (m,3) int array
+    lining : (n,) bool array
+    """
+    theta = np.linspace(0, 2 * np.pi, n_around, endpoint=False)
+    ys = np.linspace(y0 + height, y0, n_rings)
+    rings = [np.stack([r * np.cos(theta), np.full_like(theta, y), r * np.sin(theta)], 1)
+             for r, y in list(zip(np.linspace(*outer_radius, n_rings), ys)) + [(inner_radius, y) for y in ys[::-1]]]
+    V = np.vstack(rings)
+    idx = np.arange(len(V)).reshape(-1, n_around)
+    F = []
+    for i in range(len(idx) - 1):  # one strip of rings, outer side down, then the lining up
+        for j in range(n_around):
+            a, b, c, d = idx[i, j], idx[i, (j + 1) % n_around], idx[i + 1, j], idx[i + 1, (j + 1) % n_around]
+            F += [[a, b, c], [b, d, c]]
+    F = np.asarray(F, dtype=np.int64)
+    first = V[F[0]]  # a face of the outer side: its normal must point away from the axis
+    if np.cross(first[1] - first[0], first[2] - first[0]) @ (first.mean(axis=0) * [1.0, 0.0, 1.0]) < 0:
+        F = F[:, ::-1]
+    lining = np.zeros(len(V), dtype=bool)
+    lining[n_rings * n_around:] = True
+    return V, F, lining
+
+
+def test_a_lined_top_whose_lining_lies_nearer_the_body_keeps_its_winding():
+    Vb, Fb, Wb = tube_body()
+    V, F, lining = lined_top()
+    result = transfer_weights(Vb, Fb, Wb, V, F)
+    assert result.flipped_pieces == 0
+    assert result.inner_layer[lining].mean() > 0.8  # the lining is matched as what it is
+    assert result.matched[~lining].any() and not result.matched[~lining & (V[:, 1] < 0.4)].any()
+
+
+def test_without_inner_layers_left_out_the_vote_turns_the_lined_top(monkeypatch):
+    Vb, Fb, Wb = tube_body()
+    V, F, _ = lined_top()
+    monkeypatch.setattr(layers, "layered_points",
+                        lambda V, F, N, points, body, D: (np.zeros(len(points), bool), np.zeros((len(points), 3))))
+    assert transfer_weights(Vb, Fb, Wb, V, F).flipped_pieces == 1

@@ -1,0 +1,103 @@
+"""Which pieces of a garment were wound inwards.
+
+A piece whose points near the body mostly face away from it (their normals
+oppose the body's) was wound inwards, and is turned. Two kinds of point do not
+count as that evidence:
+
+* a point with the garment's own outer layer behind it (see
+  :func:`.layers.outer_layer_behind`) is the inner layer of a piece with
+  thickness: on a piece wound outwards it faces the body. A loose double-layered
+  top's inner layer lies nearer the body than its outer one and outvoted it;
+* a closed piece says where its outside is by its enclosed volume, whatever
+  lies near it (a knee pad wrapped round the knee faces the body from its inner side).
+"""
+
+import numpy as np
+
+from . import layers
+
+
+def inward_pieces(V, F, N, labels, count, m, body, max_distance):
+    """Which pieces to turn.
+
+    Parameters
+    ----------
+    V : (n,3) float array
+    F : (m,3) int array, consistently wound within each piece
+    N : (n,3) float array
+        Unit vertex normals, oriented like ``F``.
+    labels : (n,) int array
+        Piece of every vertex, -1 for a point in no face.
+    count : int
+        Number of pieces.
+    m : dict
+        The match of :func:`.matching.match` (``cos``, ``within_distance``).
+    body : BodySurface
+    max_distance : float
+        D.
+
+    Returns
+    -------
+    (count,) bool array
+    """
+    near = m["within_distance"] & (labels >= 0)
+    vote = np.bincount(labels[near], weights=m["cos"][near], minlength=count)
+    if not (vote < 0).any():  # the usual garment: no rays cast, no volume measured
+        return vote < 0
+    doubtful = near & (m["cos"] < 0) & (vote < 0)[np.maximum(labels, 0)]
+    if doubtful.any():
+        points = np.flatnonzero(doubtful)
+        layered = points[layers.layered_points(V, F, N, points, body, max_distance)[0]]
+        vote -= np.bincount(labels[layered], weights=m["cos"][layered], minlength=count)
+    turn = vote < 0
+    candidates = np.flatnonzero(turn)
+    if candidates.size:
+        turn[candidates] = ~(enclosed_volumes(V, F, labels, candidates) > 0)
+    return turn
+
+
+def enclosed_volumes(V, F, labels, pieces):
+    """Signed volume each piece encloses, where it is closed.
+
+    A closed piece (every edge shared by exactly two of its faces, which run along
+    it in opposite directions) has an inside
+    and an outside whatever lies near it: positive when its faces wind outwards.
+
+    Parameters
+    ----------
+    V : (n,3) float array
+    F : (m,3) int array, consistently wound within each piece
+    labels : (n,) int array
+        Piece of every vertex (:func:`vertex_components`).
+    pieces : (p,) int array
+        The pieces to measure.
+
+    Returns
+    -------
+    volumes : (p,) float64 array, NaN for a piece with an open or non-manifold edge
+    """
+    rank = np.full(int(labels.max(initial=-1)) + 1, -1)
+    rank[pieces] = np.arange(len(pieces))
+    F = F[rank[labels[F[:, 0]]] >= 0]
+    piece = rank[labels[F[:, 0]]]
+    tail, head = F.ravel(), np.roll(F, -1, axis=1).ravel()
+    # Undirected edge key, then its direction in the lowest bit: a closed piece uses
+    # every edge twice, once each way.
+    keys = np.sort((np.minimum(tail, head) * len(V) + np.maximum(tail, head)) * 2 + (tail < head))
+    edge = keys >> 1
+    starts = np.flatnonzero(np.concatenate([[True], edge[1:] != edge[:-1], [True]]))
+    first = starts[:-1]
+    twice_each_way = (np.diff(starts) == 2) & (keys[first] != keys[np.minimum(first + 1, len(keys) - 1)])
+    open_piece = np.zeros(len(pieces), dtype=bool)
+    open_piece[rank[labels[edge[first[~twice_each_way]] // len(V)]]] = True
+    if open_piece.all():  # the usual candidate: an open garment wound inwards
+        return np.full(len(pieces), np.nan)
+    # About each piece's own centre (of its faces' first corners), so a piece far
+    # from the origin keeps its digits.
+    sizes = np.maximum(np.bincount(piece, minlength=len(pieces)), 1)
+    corner = V[F[:, 0]]
+    centre = np.stack([np.bincount(piece, weights=corner[:, d], minlength=len(pieces)) for d in range(3)], 1)
+    centre = (centre / sizes[:, None])[piece]
+    a, b, c = corner - centre, V[F[:, 1]] - centre, V[F[:, 2]] - centre
+    volumes = np.bincount(piece, weights=np.einsum("ij,ij->i", a, np.cross(b, c)), minlength=len(pieces)) / 6.0
+    return np.where(open_piece, np.nan, volumes)
