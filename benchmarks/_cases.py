@@ -265,6 +265,16 @@ def subdivided(case, times):
     return dataclasses.replace(case, name=f"{case.name}", garments=garments, truth=truth)
 
 
+def double_sided(case):
+    """The case with every garment face doubled by its reverse, on the same points.
+
+    Real-time assets often model cloth seen from both sides this way; the
+    surface, its points and the authors' weights are unchanged.
+    """
+    garments = [Mesh(g.path, g.points, np.vstack([g.faces, g.faces[:, ::-1]])) for g in case.garments]
+    return dataclasses.replace(case, garments=garments)
+
+
 def _vertex_normals(points, faces):
     """Area-weighted unit vertex normals (zero where they cancel)."""
     P = points[faces]

@@ -31,6 +31,7 @@ Usage::
     python benchmarks/quality.py [--json out.json] [--pictures DIR] [--case NAME ...]
                                  [--half A|B] [--set field=value ...]
                                  [--laplacian ours|robust-laplacian] [--subdivide N] [--inflate K]
+                                 [--double-sided]
 """
 
 import argparse
@@ -252,6 +253,7 @@ def run(args):
         if (args.case and case.name not in args.case) or (getattr(args, "half", None) not in (None, half_of(case.name))):
             continue
         case = _cases.inflated(_cases.subdivided(case, getattr(args, "subdivide", 0)), getattr(args, "inflate", 0.0))
+        case = _cases.double_sided(case) if getattr(args, "double_sided", False) else case
         sk = case.skeleton
         poses = test_poses(sk.joints, sk.parents, sk.bind, sk.up_axis)
         frame = body_frame(sk.bind[:, 3, :3], find_roles(sk.joints, sk.parents), sk.up_axis)
@@ -291,7 +293,9 @@ def main(argv=None):
     parser.add_argument("--subdivide", type=int, default=0, metavar="N",
                         help="split every garment triangle into four N times first (a denser mesh of the same surface)")
     parser.add_argument("--inflate", type=float, default=0.0, metavar="K",
-                        help="move every garment K × its D along its normals first (a looser fit)")
+                        help="move every garment K × its D off the body first (a looser fit)")
+    parser.add_argument("--double-sided", action="store_true",
+                        help="give every garment face a twin wound the other way (cloth seen from both sides)")
     parser.add_argument("--laplacian", choices=("ours", "robust-laplacian"), default="ours",
                         help="the Laplacian our transfer uses (robust-laplacian: the PyPI package)")
     parser.add_argument("--patch", action="append", metavar="MODULE.NAME=VALUE",

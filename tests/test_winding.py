@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from meshes import tube_body
+from meshes import body_and_garment, tube_body
 from usd_skin_transfer import transfer_weights
 from usd_skin_transfer.core import cleanup, layers, winding
 
@@ -131,3 +131,36 @@ def test_without_inner_layers_left_out_the_vote_turns_the_lined_top(monkeypatch)
     monkeypatch.setattr(layers, "layered_points",
                         lambda V, F, N, points, body, D: (np.zeros(len(points), bool), np.zeros((len(points), 3))))
     assert transfer_weights(Vb, Fb, Wb, V, F).flipped_pieces == 1
+
+
+def _brute_distinct(F):
+    seen, kept = set(), []
+    for face in F:
+        key = frozenset(int(i) for i in face)
+        if key not in seen:
+            seen.add(key)
+            kept.append(face)
+    return np.asarray(kept, dtype=np.int64).reshape(-1, 3)
+
+
+@pytest.mark.parametrize("offset", [0, 2 ** 22])  # one int64 key per face, and the fallback beyond it
+def test_distinct_faces_keeps_the_first_of_coincident_faces_like_a_loop(offset):
+    rng = np.random.default_rng(7)
+    F = rng.integers(0, 12, size=(300, 3)) + offset
+    F = F[(F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 0] != F[:, 2])]
+    F = np.vstack([F, F[:40, ::-1], np.roll(F[40:60], 1, axis=1)])  # reversed and rotated repeats
+    assert np.array_equal(winding.distinct_faces(F), _brute_distinct(F))
+
+
+@pytest.mark.parametrize("shell", ["shared points", "its own points"])
+def test_a_double_sided_garment_gets_the_weights_of_its_one_side(shell):
+    Vb, Fb, Wb, Vg, Fg = body_and_garment()
+    one_side = transfer_weights(Vb, Fb, Wb, Vg, Fg)
+    if shell == "shared points":
+        V2, F2 = Vg, np.vstack([Fg, Fg[:, ::-1]])
+    else:  # a coincident copy, welded onto the first
+        V2, F2 = np.vstack([Vg, Vg]), np.vstack([Fg, Fg[:, ::-1] + len(Vg)])
+    both = transfer_weights(Vb, Fb, Wb, V2, F2)
+    assert both.matched[:len(Vg)].sum() == one_side.matched.sum() > 0
+    assert np.abs(both.weights[:len(Vg)] - one_side.weights).max() < 1e-9
+    assert np.abs(both.weights[len(Vg):] - one_side.weights[:len(V2) - len(Vg)]).max(initial=0.0) < 1e-9

@@ -14,7 +14,7 @@ from scipy.spatial import cKDTree
 from . import cleanup, influences, inpainting, islands, layers, neighbourhood, smoothing, winding
 from .native import jit
 from ..errors import InputError, MeshError
-from .matching import BodySurface, angle_ok, match, vertex_normals
+from .matching import BodySurface, angle_ok, match
 from .results import IslandReport, TransferResult
 from ..settings import DEFAULT_SETTINGS, TOLERANCES
 
@@ -54,15 +54,14 @@ class _Solve:
     """State of one garment's solve on the welded mesh (internal)."""
 
     def __init__(self, body, V, F, settings, max_distance, mask):
+        _stage("closest point")
+        started = time.perf_counter()
+        F, self.F_oriented, normals = winding.one_sided_faces(V, F)
         self.V, self.F, self.settings, self.D = V, F, settings, max_distance
         # Points this close lie on the body: pulled, left unsmoothed, may be inner layers.
         self.contact_distance = settings.contact_width * max_distance
         self.timings = {}
-        _stage("closest point")
-        started = time.perf_counter()
-        self.F_oriented = cleanup.oriented_faces(F)
         self.labels, self.count = cleanup.vertex_components(F, len(V))
-        normals = vertex_normals(V, self.F_oriented)
         self.m = match(body, V, normals, max_distance, settings.max_angle, settings.allow_flipped_normals)
         self.flipped_pieces, normals = self._orient_pieces(normals, body)
         self.timings["closest_point"] = time.perf_counter() - started

@@ -1,4 +1,9 @@
-"""Which pieces of a garment were wound inwards.
+"""How a garment is wound: one side of a double-sided shell, and pieces wound inwards.
+
+A double-sided shell (every face twice, once each way, as real-time assets
+model cloth seen from both sides) cancels its own vertex normals, so no point
+of it could match: one face of each coincident pair is kept, then wound like
+any other piece.
 
 A piece whose points near the body mostly face away from it (their normals
 oppose the body's) was wound inwards, and is turned. Two kinds of point do not
@@ -14,7 +19,60 @@ count as that evidence:
 
 import numpy as np
 
-from . import layers
+from . import cleanup, layers
+from .matching import vertex_normals
+
+
+def one_sided_faces(V, F):
+    """The faces to solve on, consistently wound, and their vertex normals.
+
+    Parameters
+    ----------
+    V : (n,3) float array
+    F : (m,3) int array, welded
+
+    Returns
+    -------
+    F_kept : (k,3) int64 array
+        ``F`` without the later of coincident faces (the same three corners, either winding).
+    F_oriented : (k,3) int64 array
+        ``F_kept`` wound consistently within each patch (:func:`.cleanup.oriented_faces`).
+    N : (n,3) float array
+        Unit vertex normals of ``F_oriented``, zero where undefined.
+    """
+    oriented = cleanup.oriented_faces(F)
+    N = vertex_normals(V, oriented)
+    # Only cancelled normals (or points in no face) make the search for coincident faces worth it.
+    if len(F) and not N.any(axis=1).all():
+        distinct = distinct_faces(F)
+        if len(distinct) < len(F):
+            F, oriented = distinct, cleanup.oriented_faces(distinct)
+            N = vertex_normals(V, oriented)
+    return F, oriented, N
+
+
+def distinct_faces(F):
+    """``F`` with each set of three corners once: the first of coincident faces, whatever its winding.
+
+    Parameters
+    ----------
+    F : (m,3) int array
+
+    Returns
+    -------
+    (k,3) int64 array, in the order of ``F``
+    """
+    F = np.asarray(F, dtype=np.int64)
+    corners = np.sort(F, axis=1)
+    if len(F) and int(F.max()) < 2 ** 21:  # three corners in one int64 key
+        n = int(F.max()) + 1
+        keys = (corners[:, 0] * n + corners[:, 1]) * n + corners[:, 2]
+        order = np.argsort(keys, kind="stable")
+        repeat = np.zeros(len(F), dtype=bool)
+        repeat[order[1:]] = keys[order[1:]] == keys[order[:-1]]
+        return F[~repeat]
+    _, first = np.unique(corners, axis=0, return_index=True)
+    return F[np.sort(first)]
 
 
 def inward_pieces(V, F, N, labels, count, m, body, max_distance):
