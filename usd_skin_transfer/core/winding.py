@@ -118,15 +118,15 @@ def enclosed_volumes(V, F, labels, pieces):
     """Signed volume each piece encloses, where it is closed.
 
     A closed piece (every edge shared by exactly two of its faces, which run along
-    it in opposite directions) has an inside
-    and an outside whatever lies near it: positive when its faces wind outwards.
+    it in opposite directions) has an inside and an outside whatever lies near it:
+    positive when its faces wind outwards.
 
     Parameters
     ----------
     V : (n,3) float array
     F : (m,3) int array, consistently wound within each piece
     labels : (n,) int array
-        Piece of every vertex (:func:`vertex_components`).
+        Piece of every vertex (:func:`.cleanup.vertex_components`).
     pieces : (p,) int array
         The pieces to measure.
 
