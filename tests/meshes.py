@@ -52,3 +52,31 @@ def rotation(axis, degrees):
     a = np.radians(degrees)
     K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
     return np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * K @ K
+
+
+def ring_strip(ring_a, ring_b):
+    """Quads between two index rings of equal length, as triangles (a -> b winding)."""
+    n = len(ring_a)
+    F = []
+    for j in range(n):
+        a0, a1, b0, b1 = ring_a[j], ring_a[(j + 1) % n], ring_b[j], ring_b[(j + 1) % n]
+        F += [[a0, b0, a1], [a1, b0, b1]]
+    return F
+
+
+def sphere(centre, radius, n_lat=12, n_lon=24):
+    """A closed latitude-longitude sphere, outward winding: (n,3) points, (m,3) faces."""
+    lat = np.linspace(0, np.pi, n_lat + 1)[1:-1]
+    lon = np.linspace(0, 2 * np.pi, n_lon, endpoint=False)
+    ring = np.stack([np.sin(lat)[:, None] * np.cos(lon), np.cos(lat)[:, None] + 0 * lon,
+                     np.sin(lat)[:, None] * np.sin(lon)], axis=-1).reshape(-1, 3)
+    V = np.vstack([[0, 1, 0], ring, [0, -1, 0]]) * radius + centre
+    south, idx = len(V) - 1, 1 + np.arange(len(ring)).reshape(len(lat), n_lon)
+    F = [[0, idx[0, (j + 1) % n_lon], idx[0, j]] for j in range(n_lon)]
+    for i in range(len(lat) - 1):
+        for j in range(n_lon):
+            a, b = idx[i, j], idx[i, (j + 1) % n_lon]
+            c, d = idx[i + 1, j], idx[i + 1, (j + 1) % n_lon]
+            F += [[a, b, d], [a, d, c]]
+    F += [[south, idx[-1, j], idx[-1, (j + 1) % n_lon]] for j in range(n_lon)]
+    return V, np.asarray(F, dtype=np.int64)

@@ -8,20 +8,10 @@ from pxr import Sdf, Usd
 
 import usdbuild
 
-from meshes import body_weights, grid_tube, tube_body
+from meshes import body_weights, grid_tube, ring_strip, sphere, tube_body
 from usd_skin_transfer import TransferSettings, transfer_stage, transfer_weights
 from usd_skin_transfer.core import layers
 from usd_skin_transfer.core.matching import BodySurface
-
-
-def _strip(ring_a, ring_b):
-    """Quads between two index rings of equal length, as triangles (a -> b winding)."""
-    n = len(ring_a)
-    F = []
-    for j in range(n):
-        a0, a1, b0, b1 = ring_a[j], ring_a[(j + 1) % n], ring_b[j], ring_b[(j + 1) % n]
-        F += [[a0, b0, a1], [a1, b0, b1]]
-    return F
 
 
 def hemmed_tube(n_around=48, n_outer=30, n_facing=8, radius=0.16, facing_radius=0.153, y0=0.1, height=0.7):
@@ -41,10 +31,10 @@ def hemmed_tube(n_around=48, n_outer=30, n_facing=8, radius=0.16, facing_radius=
     rings = np.arange(len(V)).reshape(-1, n_around)
     F = []
     for i in range(n_outer - 1):  # outer layer: outward winding as grid_tube's
-        F += _strip(rings[i], rings[i + 1])
-    F += _strip(rings[n_outer], rings[0])  # the fold at the hem
+        F += ring_strip(rings[i], rings[i + 1])
+    F += ring_strip(rings[n_outer], rings[0])  # the fold at the hem
     for i in range(n_outer, n_outer + n_facing - 1):  # the facing, wound the other way
-        F += _strip(rings[i + 1], rings[i])
+        F += ring_strip(rings[i + 1], rings[i])
     facing = np.zeros(len(V), dtype=bool)
     facing[n_outer * n_around:] = True
     return V, np.asarray(F, dtype=np.int64), facing
@@ -136,23 +126,8 @@ def pad_between_legs():
     Fb = np.vstack([Fl, Fl + len(Vl)])
     Wb = np.zeros((len(Vb), 2))
     Wb[:len(Vl), 0] = Wb[len(Vl):, 1] = 1.0
-    Vp, Fp = closed_ellipsoid(48, 40)
+    Vp, Fp = sphere(np.zeros(3), 1.0, n_lat=41, n_lon=48)
     return Vb, Fb, Wb, Vp * [0.025, 0.3, 0.1] + [0.0, 0.5, 0.0], Fp
-
-
-def closed_ellipsoid(n_around, n_rings):
-    """A unit sphere of latitude rings and two poles, wound outwards: (n,3) points, (m,3) faces."""
-    lat = np.linspace(0, np.pi, n_rings + 2)[1:-1]
-    theta = np.linspace(0, 2 * np.pi, n_around, endpoint=False)
-    LAT, TH = np.meshgrid(lat, theta, indexing="ij")
-    rings_xyz = np.stack([np.sin(LAT) * np.cos(TH), np.cos(LAT), np.sin(LAT) * np.sin(TH)], -1).reshape(-1, 3)
-    V = np.vstack([[0.0, 1.0, 0.0], rings_xyz, [0.0, -1.0, 0.0]])
-    rings = 1 + np.arange(n_rings * n_around).reshape(n_rings, n_around)
-    F = [[0, rings[0][(j + 1) % n_around], rings[0][j]] for j in range(n_around)]
-    for i in range(n_rings - 1):
-        F += _strip(rings[i + 1], rings[i])
-    F += [[len(V) - 1, rings[-1][j], rings[-1][(j + 1) % n_around]] for j in range(n_around)]
-    return V, np.asarray(F, dtype=np.int64)
 
 
 def test_a_pad_between_two_legs_copies_neither_side():

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from meshes import body_and_garment, tube_body
+from meshes import body_and_garment, ring_strip, sphere, tube_body
 from usd_skin_transfer import transfer_weights
 from usd_skin_transfer.core import cleanup, layers, winding
 
@@ -11,24 +11,6 @@ CUBE_V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0,
 # Outward winding (counter-clockwise seen from outside).
 CUBE_F = np.array([[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7], [0, 1, 5], [0, 5, 4],
                    [1, 2, 6], [1, 6, 5], [2, 3, 7], [2, 7, 6], [3, 0, 4], [3, 4, 7]])
-
-
-def sphere(centre, radius, n_lat=12, n_lon=24):
-    """A closed latitude-longitude sphere, outward winding: (n,3) points, (m,3) faces."""
-    lat = np.linspace(0, np.pi, n_lat + 1)[1:-1]
-    lon = np.linspace(0, 2 * np.pi, n_lon, endpoint=False)
-    ring = np.stack([np.sin(lat)[:, None] * np.cos(lon), np.cos(lat)[:, None] + 0 * lon,
-                     np.sin(lat)[:, None] * np.sin(lon)], axis=-1).reshape(-1, 3)
-    V = np.vstack([[0, 1, 0], ring, [0, -1, 0]]) * radius + centre
-    south, idx = len(V) - 1, 1 + np.arange(len(ring)).reshape(len(lat), n_lon)
-    F = [[0, idx[0, (j + 1) % n_lon], idx[0, j]] for j in range(n_lon)]
-    for i in range(len(lat) - 1):
-        for j in range(n_lon):
-            a, b = idx[i, j], idx[i, (j + 1) % n_lon]
-            c, d = idx[i + 1, j], idx[i + 1, (j + 1) % n_lon]
-            F += [[a, b, d], [a, d, c]]
-    F += [[south, idx[-1, j], idx[-1, (j + 1) % n_lon]] for j in range(n_lon)]
-    return V, np.asarray(F, dtype=np.int64)
 
 
 def volumes(V, F, pieces=None):
@@ -102,12 +84,9 @@ def lined_top(n_around=48, n_rings=20, inner_radius=0.16, outer_radius=(0.18, 0.
              for r, y in list(zip(np.linspace(*outer_radius, n_rings), ys)) + [(inner_radius, y) for y in ys[::-1]]]
     V = np.vstack(rings)
     idx = np.arange(len(V)).reshape(-1, n_around)
-    F = []
-    for i in range(len(idx) - 1):  # one strip of rings, outer side down, then the lining up
-        for j in range(n_around):
-            a, b, c, d = idx[i, j], idx[i, (j + 1) % n_around], idx[i + 1, j], idx[i + 1, (j + 1) % n_around]
-            F += [[a, b, c], [b, d, c]]
-    F = np.asarray(F, dtype=np.int64)
+    # One strip of rings: the outer side down, then the lining up.
+    strips = [ring_strip(idx[i], idx[i + 1]) for i in range(len(idx) - 1)]
+    F = np.asarray([face for strip in strips for face in strip], dtype=np.int64)
     first = V[F[0]]  # a face of the outer side: its normal must point away from the axis
     if np.cross(first[1] - first[0], first[2] - first[0]) @ (first.mean(axis=0) * [1.0, 0.0, 1.0]) < 0:
         F = F[:, ::-1]
