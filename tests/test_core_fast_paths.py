@@ -79,14 +79,14 @@ def test_region_solve_matches_dense_solve(solver):
     assert np.allclose(X, dense, atol=1e-8)
 
 
-def test_compiled_smoothing_equals_python_gauss_seidel():
+def test_compiled_smoothing_equals_python_jacobi():
     Vb, Fb, Wb, Vg, Fg = body_and_garment()
     rng = np.random.default_rng(1)
     W = sp.csr_matrix(rng.random((len(Vg), 4)) * (rng.random((len(Vg), 4)) > 0.5))
     seeds = Vg[:, 1] < 0.3
     region = neighbourhood.smoothing_region(Vg, Fg, seeds, 0.05)
     fast = smoothing.smooth(W, Fg, region, 10, 0.2)
-    slow = smoothing.smooth(W, Fg, region, 10, 0.2, kernel=smoothing.gauss_seidel_python)
+    slow = smoothing.smooth(W, Fg, region, 10, 0.2, kernel=smoothing.jacobi_python)
     assert abs(fast - slow).max() < 1e-12
     outside = ~region
     assert abs(fast[outside] - W[outside]).max() == 0

@@ -1,4 +1,4 @@
-"""Property test: perturbed garments keep valid weights; scale and rigid motion change nothing."""
+"""Property test: perturbed garments keep valid weights; scale, rigid motion and renumbering change nothing."""
 
 import numpy as np
 from hypothesis import HealthCheck, given, settings, strategies as st
@@ -41,3 +41,10 @@ def test_perturbed_garments_stay_valid_and_invariant(data):
     assert_valid(base.weights, len(V), base.max_influences)
     moved = transfer_weights((BODY_V @ R.T + t) * scale, BODY_F, BODY_W, (V @ R.T + t) * scale, F)
     assert np.abs(moved.weights - base.weights).max() < 1e-6
+    rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1), label="renumbering"))
+    points = rng.permutation(len(V))
+    new_id = np.argsort(points)
+    # Points renumbered, each face's corners rotated; the faces keep their order, which decides
+    # the relative winding of patches joined only at a vertex (cleanup.oriented_faces).
+    renumbered = transfer_weights(BODY_V, BODY_F, BODY_W, V[points], np.roll(new_id[F], 1, axis=1))
+    assert np.abs(renumbered.weights[new_id] - base.weights).max() < 1e-9

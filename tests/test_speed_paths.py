@@ -196,19 +196,19 @@ def test_dense_block_equals_sliced_toarray(compiled, monkeypatch):
     assert np.array_equal(dense, W[rows][:, active].toarray()) and dense.flags.c_contiguous
 
 
-@pytest.mark.parametrize("kernel", ["compiled", "triangular"])
-def test_both_sweep_kernels_equal_python_gauss_seidel(kernel):
+@pytest.mark.parametrize("kernel", ["compiled", "sparse"])
+def test_both_sweep_kernels_equal_python_jacobi(kernel):
     _, _, _, Vg, Fg = body_and_garment()
     rng = np.random.default_rng(8)
     W = sp.csr_matrix(rng.random((len(Vg), 4)) * (rng.random((len(Vg), 4)) > 0.5))
     region = neighbourhood.smoothing_region(Vg, Fg, Vg[:, 1] < 0.3, 0.05)
-    chosen = smoothing.compiled_kernel() if kernel == "compiled" else smoothing.gauss_seidel_triangular
+    chosen = smoothing.compiled_kernel() if kernel == "compiled" else smoothing.jacobi_sparse
     fast = smoothing.smooth(W, Fg, region, 10, 0.2, kernel=chosen)
-    slow = smoothing.smooth(W, Fg, region, 10, 0.2, kernel=smoothing.gauss_seidel_python)
+    slow = smoothing.smooth(W, Fg, region, 10, 0.2, kernel=smoothing.jacobi_python)
     assert abs(fast - slow).max() < 1e-12
     per_point = rng.random(len(Vg)) * 0.4  # a strength for every point
     fast = smoothing.smooth(W, Fg, region, 10, per_point, kernel=chosen)
-    slow = smoothing.smooth(W, Fg, region, 10, per_point, kernel=smoothing.gauss_seidel_python)
+    slow = smoothing.smooth(W, Fg, region, 10, per_point, kernel=smoothing.jacobi_python)
     assert abs(fast - slow).max() < 1e-12
 
 

@@ -96,6 +96,18 @@ def test_reversed_winding_gives_the_same_weights():
     assert np.abs(before.weights - after.weights).max() < 1e-9
 
 
+def test_renumbered_points_and_faces_give_the_same_weights():
+    # A re-export from a DCC may renumber a garment; its weights must not move.
+    Vb, Fb, Wb, _, _ = body_and_garment()
+    Vg, Fg = grid_tube(48, 60, 0.16, 0.9, flare=0.6, y0=0.05)  # a seam smoothed over many points
+    rng = np.random.default_rng(3)
+    points, faces = rng.permutation(len(Vg)), rng.permutation(len(Fg))
+    new_id = np.argsort(points)
+    before = transfer_weights(Vb, Fb, Wb, Vg, Fg).weights
+    after = transfer_weights(Vb, Fb, Wb, Vg[points], np.roll(new_id[Fg[faces]], 1, axis=1)).weights
+    assert np.abs(after[new_id] - before).max() < 1e-9
+
+
 def test_half_flipped_faces_are_reoriented():
     Vb, Fb, Wb, Vg, Fg = body_and_garment()
     mixed = Fg.copy()

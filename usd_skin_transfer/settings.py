@@ -70,7 +70,7 @@ class TransferSettings:
         normal opposes the body's within θ or that lie inside the body, with the
         garment's own outer layer behind them (see :mod:`.layers`).
     smooth_steps : int
-        Gauss-Seidel smoothing sweeps over the seam between copied and inpainted
+        Jacobi smoothing sweeps over the seam between copied and inpainted
         weights (points within D of it, on both sides); 0 disables. Points in
         contact with the body (see ``contact_width``) are never smoothed.
     smooth_strength : float

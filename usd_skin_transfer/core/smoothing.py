@@ -1,9 +1,12 @@
 """Smoothing of the inpainted region and its neighbourhood (step 3 of the paper).
 
 The region (:mod:`.neighbourhood`) is every inpainted vertex plus every vertex
-within geodesic (edge-path) distance D of one; the sweeps are in-place Gauss-Seidel in vertex
-order, ``w_i ← (1 − s)·w_i + s·mean(w_j, j ∈ 1-ring)``, compiled with numba
-(small regions: one scipy triangular solve per sweep, the same iteration).
+within geodesic (edge-path) distance D of one; the sweeps are
+``w_i ← (1 − s)·w_i + s·mean(w_j, j ∈ 1-ring)``, compiled with numba (small
+regions: one scipy sparse product per sweep, the same iteration). They are
+Jacobi sweeps, every point reading the last sweep's weights, so the result does
+not depend on the order of the points: the paper's sample sweeps in place in
+vertex order, and renumbering a garment's points moved its weights by up to 0.013.
 Only the rows touched (region and its 1-ring) and the joints non-zero there
 are gathered into a dense block, so the cost does not grow with J.
 """
@@ -12,7 +15,6 @@ import logging
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spsla
 
 from .native import jit, weight_loops
 from .neighbourhood import adjacency
@@ -20,66 +22,58 @@ from .neighbourhood import adjacency
 log = logging.getLogger(__name__)
 
 
-def gauss_seidel_python(W, order, indptr, indices, steps, strength):
-    """Plain-Python Gauss-Seidel sweeps, the brute-force twin of the compiled kernel.
+def jacobi_python(W, order, indptr, indices, steps, strength):
+    """Plain-Python Jacobi sweeps, the brute-force twin of the compiled kernel.
 
     Parameters
     ----------
     W : (r,k) float64 array, modified in place
     order : (s,) int array
-        Rows to update, in sweep order.
+        Rows to update.
     indptr, indices : CSR arrays of the row adjacency (local indices)
     steps : int
     strength : (r,) float64 array
         Blend factor of each row.
     """
     for _ in range(steps):
+        previous = W.copy()
         for row in order:
             nbrs = indices[indptr[row]:indptr[row + 1]]
             if nbrs.size:
-                W[row] = (1.0 - strength[row]) * W[row] + strength[row] * W[nbrs].mean(axis=0)
+                W[row] = (1.0 - strength[row]) * previous[row] + strength[row] * previous[nbrs].mean(axis=0)
 
 
 def compiled_kernel():
     """The sweeps compiled with numba (imported on first need)."""
-    return jit.compiled(weight_loops.gauss_seidel_sweeps)
+    return jit.compiled(weight_loops.jacobi_sweeps)
 
 
-def gauss_seidel_triangular(W, order, indptr, indices, steps, strength):
-    """The same sweeps, each one sparse triangular solve (scipy; agrees to ~1e-15).
-
-    A sweep in ascending row order reads the new values of earlier rows and the
-    old ones of later rows: (I − s·D⁻¹A_lower) w_new = (1 − s)·w + s·D⁻¹A_rest·w,
-    where A_lower holds the swept neighbours before each row.
+def jacobi_sparse(W, order, indptr, indices, steps, strength):
+    """The same sweeps, each one sparse product with the neighbour-mean operator (scipy).
 
     Parameters
     ----------
     W : (r,k) float64 array, modified in place
-    order : (s,) int array, ascending
+    order : (s,) int array
     indptr, indices : CSR arrays of the row adjacency (local indices)
     steps : int
     strength : (r,) float64 array
     """
     r = W.shape[0]
     counts = np.diff(indptr)
-    rows = np.repeat(np.arange(r), counts)
-    swept = np.zeros(r, dtype=bool)
-    swept[order[counts[order] > 0]] = True
-    scale = np.divide(strength, counts, out=np.zeros(r), where=swept)[rows]
-    before = (indices < rows) & swept[indices]
-    lower = sp.csr_matrix((np.where(before, scale, 0.0), indices, indptr), shape=(r, r))
-    rest = sp.csr_matrix((np.where(before, 0.0, scale), indices, indptr), shape=(r, r))
-    lower.eliminate_zeros()
-    rest.eliminate_zeros()
-    system = (sp.identity(r, format="csr") - lower).tocsr()
-    keep = np.where(swept, 1.0 - strength, 1.0)[:, None]
+    swept = np.zeros(r)
+    rows = order[counts[order] > 0]
+    swept[rows] = strength[rows]
+    scale = np.divide(swept, counts, out=np.zeros(r), where=counts > 0)
+    mean = sp.csr_matrix((np.repeat(scale, counts), indices, indptr), shape=(r, r))
+    keep = (1.0 - swept)[:, None]
     for _ in range(steps):
-        W[:] = spsla.spsolve_triangular(system, keep * W + rest @ W, lower=True)
+        W[:] = keep * W + mean @ W
 
 
 def _default_kernel(cells):
     if cells < jit.THRESHOLDS.sweep_cells and not jit.numba_loaded():
-        return gauss_seidel_triangular
+        return jacobi_sparse
     return compiled_kernel()
 
 
@@ -96,8 +90,8 @@ def smooth(weights, F, region, steps, strength, kernel=None, adjacency_matrix=No
         Blend factor of one sweep, for every point or per point.
     kernel : callable, optional
         Sweep implementation; by default the compiled one, or for small regions
-        (while numba is not loaded) :func:`gauss_seidel_triangular`. Tests pass
-        :func:`gauss_seidel_python` to cross-check.
+        (while numba is not loaded) :func:`jacobi_sparse`. Tests pass
+        :func:`jacobi_python` to cross-check.
     adjacency_matrix : (n,n) scipy.sparse.csr_matrix, optional
         :func:`adjacency` of ``F``, when the caller already has it.
 

@@ -67,8 +67,8 @@ class Thresholds:
     closest_queries: int = 150_000
     #: The numpy double cover costs ~1.5 s at 2M faces, the compiled search ~0.2 s.
     orientation_faces: int = 500_000
-    #: Below this many (rows × joints) cells the sweeps are one scipy triangular
-    #: solve each, cheaper than loading numba (~4 µs per 40-joint row).
+    #: Below this many (rows × joints) cells the sweeps are one scipy sparse
+    #: product each, cheaper than loading numba.
     sweep_cells: int = 2_000_000
 
 

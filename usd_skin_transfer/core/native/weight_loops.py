@@ -1,4 +1,4 @@
-"""Compiled weight loops: Gauss-Seidel sweeps, dense row blocks and their
+"""Compiled weight loops: Jacobi smoothing sweeps, dense row blocks and their
 replacement, the body-weight blend and the lower triangle handed to CHOLMOD.
 
 Plain Python over numpy arrays; :func:`jit.compiled` compiles them with numba.
@@ -9,18 +9,21 @@ the other, compiled and not.
 import numpy as np
 
 
-def gauss_seidel_sweeps(W, order, indptr, indices, steps, strength):  # pragma: no cover - compiled
-    """In-place sweeps ``w_i ← (1 − s)·w_i + s·mean(w_j)`` over ``order``.
+def jacobi_sweeps(W, order, indptr, indices, steps, strength):  # pragma: no cover - compiled
+    """Sweeps ``w_i ← (1 − s)·w_i + s·mean(w_j)`` over ``order``, each reading the last sweep's weights.
 
     Parameters
     ----------
     W : (r,k) float64 array, modified in place
-    order : (s,) int array, rows to update in sweep order
+    order : (s,) int array, rows to update
     indptr, indices : CSR arrays of the (r,r) row adjacency
     steps : int
     strength : (r,) float64 array, the blend factor of each row
     """
     k = W.shape[1]
+    # Two buffers, swapped each sweep and started so that the last sweep writes into W;
+    # rows outside ``order`` are the same in both.
+    read, write = (W.copy(), W) if steps % 2 == 1 else (W, W.copy())
     acc = np.empty(k)
     for _ in range(steps):
         for row in order:
@@ -32,10 +35,12 @@ def gauss_seidel_sweeps(W, order, indptr, indices, steps, strength):  # pragma: 
             for p in range(start, end):
                 nb = indices[p]
                 for c in range(k):
-                    acc[c] += W[nb, c]
+                    acc[c] += read[nb, c]
             inv = strength[row] / (end - start)
+            keep = 1.0 - strength[row]
             for c in range(k):
-                W[row, c] = (1.0 - strength[row]) * W[row, c] + inv * acc[c]
+                write[row, c] = keep * read[row, c] + inv * acc[c]
+        read, write = write, read
 
 
 def replace_rows(indptr, indices, data, region, values, value_rows, columns):  # pragma: no cover - compiled
