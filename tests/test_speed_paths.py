@@ -196,13 +196,15 @@ def test_dense_block_equals_sliced_toarray(compiled, monkeypatch):
     assert np.array_equal(dense, W[rows][:, active].toarray()) and dense.flags.c_contiguous
 
 
-@pytest.mark.parametrize("kernel", ["compiled", "sparse"])
-def test_both_sweep_kernels_equal_python_jacobi(kernel):
+@pytest.mark.parametrize("kernel", ["compiled", "compiled on threads", "sparse"])
+def test_every_sweep_kernel_equals_python_jacobi(kernel, monkeypatch):
+    if kernel == "compiled on threads":
+        monkeypatch.setattr(smoothing, "_PARALLEL_ROWS", 0)
     _, _, _, Vg, Fg = body_and_garment()
     rng = np.random.default_rng(8)
     W = sp.csr_matrix(rng.random((len(Vg), 4)) * (rng.random((len(Vg), 4)) > 0.5))
     region = neighbourhood.smoothing_region(Vg, Fg, Vg[:, 1] < 0.3, 0.05)
-    chosen = smoothing.compiled_kernel() if kernel == "compiled" else smoothing.jacobi_sparse
+    chosen = smoothing.jacobi_sparse if kernel == "sparse" else smoothing.compiled_kernel()
     fast = smoothing.smooth(W, Fg, region, 10, 0.2, kernel=chosen)
     slow = smoothing.smooth(W, Fg, region, 10, 0.2, kernel=smoothing.jacobi_python)
     assert abs(fast - slow).max() < 1e-12

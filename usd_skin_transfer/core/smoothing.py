@@ -12,6 +12,8 @@ are gathered into a dense block, so the cost does not grow with J.
 """
 
 import logging
+import os
+from concurrent import futures
 
 import numpy as np
 import scipy.sparse as sp
@@ -20,6 +22,10 @@ from .native import jit, weight_loops
 from .neighbourhood import adjacency
 
 log = logging.getLogger(__name__)
+
+# A sweep's rows are independent; from this many, chunks of them run on a thread each.
+_PARALLEL_ROWS = 50_000
+_MAX_THREADS = 8
 
 
 def jacobi_python(W, order, indptr, indices, steps, strength):
@@ -44,8 +50,36 @@ def jacobi_python(W, order, indptr, indices, steps, strength):
 
 
 def compiled_kernel():
-    """The sweeps compiled with numba (imported on first need)."""
-    return jit.compiled(weight_loops.jacobi_sweeps)
+    """The sweeps compiled with numba (imported on first need), on every core for large regions."""
+    return jacobi_compiled
+
+
+def jacobi_compiled(W, order, indptr, indices, steps, strength):
+    """The same sweeps, each a compiled loop run over chunks of ``order`` on a thread each.
+
+    Parameters
+    ----------
+    W : (r,k) float64 array, modified in place
+    order : (s,) int array
+    indptr, indices : CSR arrays of the row adjacency (local indices)
+    steps : int
+    strength : (r,) float64 array
+    """
+    sweep = jit.compiled(weight_loops.jacobi_sweep)
+    # Two buffers swapped each sweep, started so that the last sweep writes into W;
+    # rows outside ``order`` are the same in both.
+    read, write = (W.copy(), W) if steps % 2 == 1 else (W, W.copy())
+    threads = min(_MAX_THREADS, os.cpu_count() or 1) if order.size >= _PARALLEL_ROWS else 1
+    if threads == 1:
+        for _ in range(steps):
+            sweep(read, write, order, indptr, indices, strength)
+            read, write = write, read
+        return
+    chunks = np.array_split(order, threads)
+    with futures.ThreadPoolExecutor(max_workers=threads) as pool:
+        for _ in range(steps):
+            list(pool.map(lambda rows: sweep(read, write, rows, indptr, indices, strength), chunks))
+            read, write = write, read
 
 
 def jacobi_sparse(W, order, indptr, indices, steps, strength):

@@ -9,38 +9,35 @@ the other, compiled and not.
 import numpy as np
 
 
-def jacobi_sweeps(W, order, indptr, indices, steps, strength):  # pragma: no cover - compiled
-    """Sweeps ``w_i ← (1 − s)·w_i + s·mean(w_j)`` over ``order``, each reading the last sweep's weights.
+def jacobi_sweep(read, write, rows, indptr, indices, strength):  # pragma: no cover - compiled
+    """One sweep ``w_i ← (1 − s)·w_i + s·mean(w_j)`` over ``rows``: from ``read`` into ``write``.
+
+    Rows never read and written at once, so chunks of ``rows`` can run on
+    several threads (the GIL is released).
 
     Parameters
     ----------
-    W : (r,k) float64 array, modified in place
-    order : (s,) int array, rows to update
+    read, write : (r,k) float64 arrays, distinct; ``write`` modified in place
+    rows : (s,) int array, rows to update
     indptr, indices : CSR arrays of the (r,r) row adjacency
-    steps : int
     strength : (r,) float64 array, the blend factor of each row
     """
-    k = W.shape[1]
-    # Two buffers, swapped each sweep and started so that the last sweep writes into W;
-    # rows outside ``order`` are the same in both.
-    read, write = (W.copy(), W) if steps % 2 == 1 else (W, W.copy())
+    k = read.shape[1]
     acc = np.empty(k)
-    for _ in range(steps):
-        for row in order:
-            start = indptr[row]
-            end = indptr[row + 1]
-            if end == start:
-                continue
-            acc[:] = 0.0
-            for p in range(start, end):
-                nb = indices[p]
-                for c in range(k):
-                    acc[c] += read[nb, c]
-            inv = strength[row] / (end - start)
-            keep = 1.0 - strength[row]
+    for row in rows:
+        start = indptr[row]
+        end = indptr[row + 1]
+        if end == start:
+            continue
+        acc[:] = 0.0
+        for p in range(start, end):
+            nb = indices[p]
             for c in range(k):
-                write[row, c] = keep * read[row, c] + inv * acc[c]
-        read, write = write, read
+                acc[c] += read[nb, c]
+        inv = strength[row] / (end - start)
+        keep = 1.0 - strength[row]
+        for c in range(k):
+            write[row, c] = keep * read[row, c] + inv * acc[c]
 
 
 def replace_rows(indptr, indices, data, region, values, value_rows, columns):  # pragma: no cover - compiled
