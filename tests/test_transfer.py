@@ -324,3 +324,14 @@ def test_closest_point_pull_acts_only_within_D_and_moves_angle_rejected_points_t
     assert near.any()
     gap = lambda r: np.abs(np.asarray(r.weights)[near] - closest[near]).sum(axis=1).mean()  # noqa: E731
     assert gap(pulled) < gap(pure)
+
+
+def test_the_pull_does_not_depend_on_the_dirichlet_weight():
+    # Without the Dirichlet term the energy is the paper's; the pull must stay as strong.
+    Vb, Fb, Wb, Vg, Fg = body_and_garment()
+    settings = TransferSettings(dirichlet_weight=0.0)
+    pure = transfer_weights(Vb, Fb, Wb, Vg, Fg, settings.replace(closest_prior=0.0))
+    pulled = transfer_weights(Vb, Fb, Wb, Vg, Fg, settings)
+    near = pure.inpainted & pure.rejected_angle
+    assert near.any()
+    assert np.abs(np.asarray(pulled.weights)[near] - np.asarray(pure.weights)[near]).max() > 1e-3

@@ -88,13 +88,13 @@ class TransferSettings:
         cases in ``benchmarks/quality.py`` (docs/quality.md).
     closest_prior : float
         μ: a soft pull of every inpainted point within D of the body toward its
-        closest-point weights, μ·λ·m_i/D² (m_i the vertex area, so the pull and
-        the Dirichlet term balance at a length of D/√μ whatever the mesh
-        resolution), fading with the distance d as exp(−(d / (w·D))²), shifted to
-        reach zero at D. Points that fail only the angle test (shoe straps, a
-        dress over the thighs) keep near the body's weights; points beyond D are
-        inpainted as before. 0 is the paper's pure inpainting. Measured in
-        docs/quality.md.
+        closest-point weights, of strength μ·m_i/D² (m_i the vertex area, so it
+        does not change with the mesh resolution, nor with λ: with λ = 300 the
+        pull and the Dirichlet term balance at a length of D·√(λ/μ) = D/√3),
+        fading with the distance d as exp(−(d / (w·D))²), shifted to reach zero
+        at D. Points that fail only the angle test (shoe straps, a dress over the
+        thighs) keep near the body's weights; points beyond D are inpainted as
+        before. 0 is the paper's pure inpainting. Measured in docs/quality.md.
     contact_width : float
         w above, as a fraction of D: points within w·D of the body are in
         contact. The pull fades over that width, smoothing leaves them alone
@@ -114,7 +114,7 @@ class TransferSettings:
     max_influences: int = 0
     prune: str = "smooth"
     dirichlet_weight: float = 300.0
-    closest_prior: float = 3.0
+    closest_prior: float = 900.0
     contact_width: float = 0.5
     island_policy: str = "auto"
     solver: str = "auto"

@@ -119,10 +119,10 @@ class _Solve:
 
     def _prior(self):
         """Pull toward the closest-point weights, (n,) strengths and (n,J) targets, or None."""
-        mu = self.settings.closest_prior * self.settings.dirichlet_weight
+        mu = self.settings.closest_prior
         if mu <= 0:
             return None
-        # m_i / D²: the pull and the Dirichlet term balance at a length of D/√μ, on any mesh.
+        # m_i / D²: a pull per unit area, over the area D² the match reaches, on any mesh.
         # Only points within D (those the angle test rejected) are pulled, and points
         # beyond D bring no joints into the solve (each joint costs a pass over the factor).
         strength = mu * self.Q.mass / (self.D * self.D) * self.contact()
