@@ -204,7 +204,7 @@ def test_every_sweep_kernel_equals_python_jacobi(kernel, monkeypatch):
     rng = np.random.default_rng(8)
     W = sp.csr_matrix(rng.random((len(Vg), 4)) * (rng.random((len(Vg), 4)) > 0.5))
     region = neighbourhood.smoothing_region(Vg, Fg, Vg[:, 1] < 0.3, 0.05)
-    chosen = smoothing.jacobi_sparse if kernel == "sparse" else smoothing.compiled_kernel()
+    chosen = smoothing.jacobi_sparse if kernel == "sparse" else smoothing.jacobi_compiled
     fast = smoothing.smooth(W, Fg, region, 10, 0.2, kernel=chosen)
     slow = smoothing.smooth(W, Fg, region, 10, 0.2, kernel=smoothing.jacobi_python)
     assert abs(fast - slow).max() < 1e-12

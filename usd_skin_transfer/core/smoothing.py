@@ -49,13 +49,8 @@ def jacobi_python(W, order, indptr, indices, steps, strength):
                 W[row] = (1.0 - strength[row]) * previous[row] + strength[row] * previous[nbrs].mean(axis=0)
 
 
-def compiled_kernel():
-    """The sweeps compiled with numba (imported on first need), on every core for large regions."""
-    return jacobi_compiled
-
-
 def jacobi_compiled(W, order, indptr, indices, steps, strength):
-    """The same sweeps, each a compiled loop run over chunks of ``order`` on a thread each.
+    """The same sweeps compiled (numba, imported on first need); large regions in chunks, a thread each.
 
     Parameters
     ----------
@@ -108,7 +103,7 @@ def jacobi_sparse(W, order, indptr, indices, steps, strength):
 def _default_kernel(cells):
     if cells < jit.THRESHOLDS.sweep_cells and not jit.numba_loaded():
         return jacobi_sparse
-    return compiled_kernel()
+    return jacobi_compiled
 
 
 def smooth(weights, F, region, steps, strength, kernel=None, adjacency_matrix=None):
