@@ -12,8 +12,8 @@ import numpy as np
 def jacobi_sweep(read, write, rows, indptr, indices, strength):  # pragma: no cover - compiled
     """One sweep ``w_i ← (1 − s)·w_i + s·mean(w_j)`` over ``rows``: from ``read`` into ``write``.
 
-    Rows never read and written at once, so chunks of ``rows`` can run on
-    several threads (the GIL is released).
+    ``read`` is never written, so chunks of ``rows`` can run on several
+    threads at once (the compiled loop releases the GIL).
 
     Parameters
     ----------
