@@ -74,9 +74,6 @@ def sphere(centre, radius, n_lat=12, n_lon=24):
     south, idx = len(V) - 1, 1 + np.arange(len(ring)).reshape(len(lat), n_lon)
     F = [[0, idx[0, (j + 1) % n_lon], idx[0, j]] for j in range(n_lon)]
     for i in range(len(lat) - 1):
-        for j in range(n_lon):
-            a, b = idx[i, j], idx[i, (j + 1) % n_lon]
-            c, d = idx[i + 1, j], idx[i + 1, (j + 1) % n_lon]
-            F += [[a, b, d], [a, d, c]]
+        F += ring_strip(idx[i + 1], idx[i])
     F += [[south, idx[-1, j], idx[-1, (j + 1) % n_lon]] for j in range(n_lon)]
     return V, np.asarray(F, dtype=np.int64)
