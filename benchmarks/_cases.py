@@ -286,14 +286,15 @@ def _vertex_normals(points, faces):
     return np.divide(N, length, out=np.zeros_like(N), where=length > 0)
 
 
-def inflated(case, amount):
+def inflated(case, amount, only=None):
     """The case with every garment moved ``amount`` × its D (5 % of its diagonal) off the body.
 
     A looser fit of the same garment: fewer points match and more are inpainted,
     while the authors' weights still fit its points. Each point moves along its
     normal, turned to face away from the body where it faces it, so an inner layer
     (its normals face the body) moves out with its outer layer instead of sinking
-    into the body: the garment keeps its thickness.
+    into the body: the garment keeps its thickness. With ``only`` (names), just the
+    garments whose path contains one of them move: a looser shoe on a fitted outfit.
     """
     if amount == 0:
         return case
@@ -301,6 +302,9 @@ def inflated(case, amount):
     body_normals = igl.per_face_normals(body.points, body.faces.astype(np.int64), np.zeros(3))
     garments = []
     for g in case.garments:
+        if only and not any(name in g.path for name in only):
+            garments.append(g)
+            continue
         extent = np.ptp(g.points, axis=0)
         D = 0.05 * float(np.linalg.norm(extent))
         normals = _vertex_normals(g.points, g.faces)

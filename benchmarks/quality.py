@@ -31,7 +31,7 @@ Usage::
     python benchmarks/quality.py [--json out.json] [--pictures DIR] [--case NAME ...]
                                  [--half A|B] [--set field=value ...]
                                  [--laplacian ours|robust-laplacian] [--subdivide N] [--inflate K]
-                                 [--double-sided]
+                                 [--inflate-only NAME ...] [--double-sided]
 """
 
 import argparse
@@ -252,7 +252,8 @@ def run(args):
     for case in _cases.iter_cases():
         if (args.case and case.name not in args.case) or (getattr(args, "half", None) not in (None, half_of(case.name))):
             continue
-        case = _cases.inflated(_cases.subdivided(case, getattr(args, "subdivide", 0)), getattr(args, "inflate", 0.0))
+        case = _cases.inflated(_cases.subdivided(case, getattr(args, "subdivide", 0)), getattr(args, "inflate", 0.0),
+                               getattr(args, "inflate_only", None))
         case = _cases.double_sided(case) if getattr(args, "double_sided", False) else case
         sk = case.skeleton
         poses = test_poses(sk.joints, sk.parents, sk.bind, sk.up_axis)
@@ -294,6 +295,8 @@ def main(argv=None):
                         help="split every garment triangle into four N times first (a denser mesh of the same surface)")
     parser.add_argument("--inflate", type=float, default=0.0, metavar="K",
                         help="move every garment K × its D off the body first (a looser fit)")
+    parser.add_argument("--inflate-only", nargs="+", metavar="NAME",
+                        help="with --inflate, move only the garments whose path contains a NAME (e.g. Footwear Feet)")
     parser.add_argument("--double-sided", action="store_true",
                         help="give every garment face a twin wound the other way (cloth seen from both sides)")
     parser.add_argument("--laplacian", choices=("ours", "robust-laplacian"), default="ours",

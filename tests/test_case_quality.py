@@ -10,6 +10,7 @@ import importlib.util
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
@@ -57,3 +58,19 @@ def test_the_layered_dress_follows_the_body_and_beats_its_authors_there(rows):
     ours, author = dress["methods"]["ours"], dress["methods"]["author"]
     assert ours["follow"] <= 0.005 < author["follow"]
     assert ours["stretch_p999"] < author["stretch_p999"]
+
+
+def test_the_looser_fit_probe_can_move_only_the_named_garments():
+    sys.path.insert(0, str(BENCHMARKS))
+    try:
+        import _cases
+    finally:
+        sys.path.remove(str(BENCHMARKS))
+    case = _cases.load_stage(_cases.SAMPLE_STAGE, name="sample_character")
+    looser = _cases.inflated(case, 0.5, only=["Collar"])
+    moved = {g.path: not np.array_equal(g.points, h.points) for g, h in zip(case.garments, looser.garments)}
+    assert moved == {g.path: g.path.endswith("/Collar") for g in case.garments}
+    collar, = [(g, h) for g, h in zip(case.garments, looser.garments) if g.path.endswith("/Collar")]
+    step = np.linalg.norm(collar[1].points - collar[0].points, axis=1)
+    D = 0.05 * np.linalg.norm(np.ptp(collar[0].points, axis=0))
+    assert np.allclose(step[step > 0], 0.5 * D)
