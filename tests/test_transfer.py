@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from meshes import body_and_garment, body_weights, grid_tube, rotation
+from meshes import body_and_garment, body_weights, grid_tube, rotation, tube_body
 from usd_skin_transfer import TOLERANCES, TransferSettings, transfer_weights
 from usd_skin_transfer.errors import InputError, SkinTransferError
 from usd_skin_transfer.core.influences import fade_small
@@ -308,7 +308,7 @@ def test_bad_body_arrays_raise():
         transfer_weights(Vb, Fb, W, Vg, Fg)
 
 
-def test_closest_point_pull_acts_only_within_D_and_moves_angle_rejected_points_toward_the_body():
+def test_closest_point_pull_moves_angle_rejected_points_within_D_toward_the_body():
     Vb, Fb, Wb, Vg, Fg = body_and_garment()
     pure = transfer_weights(Vb, Fb, Wb, Vg, Fg, TransferSettings(closest_prior=0.0))
     pulled = transfer_weights(Vb, Fb, Wb, Vg, Fg)
@@ -324,6 +324,36 @@ def test_closest_point_pull_acts_only_within_D_and_moves_angle_rejected_points_t
     assert near.any()
     gap = lambda r: np.abs(np.asarray(r.weights)[near] - closest[near]).sum(axis=1).mean()  # noqa: E731
     assert gap(pulled) < gap(pure)
+
+
+def _stepped_sleeve(gap):
+    """A tube garment on the tube body, standing ``gap`` farther off above y = 0.5."""
+    Vg, Fg = grid_tube(48, 40, 0.16, 0.8, y0=0.1, depth=1.0)
+    radial = np.hypot(Vg[:, 0], Vg[:, 2])
+    step = gap * np.clip((Vg[:, 1] - 0.45) / 0.1, 0.0, 1.0)
+    Vg[:, [0, 2]] *= ((radial + step) / radial)[:, None]
+    return Vg, Fg
+
+
+def test_the_pull_reaches_points_standing_beyond_D_whose_normals_agree():
+    # The upper part stands 1.3 D off the body, its normals the body's: it keeps nearer
+    # the body's weights beneath it than inpainting from the lower part alone gives it.
+    Vb, Fb, Wb = tube_body()
+    Vg, Fg = _stepped_sleeve(0.065)
+    stopped = transfer_weights(Vb, Fb, Wb, Vg, Fg, TransferSettings(pull_reach=1.0))
+    reaching = transfer_weights(Vb, Fb, Wb, Vg, Fg)
+    assert_valid(reaching, len(Vg))
+    sq_dist, face, point = BodySurface(Vb, Fb, Wb).closest_points(Vg)
+    import igl
+
+    T = Fb[face]
+    closest = np.einsum("qk,qkj->qj", igl.barycentric_coordinates(point, Vb[T[:, 0]], Vb[T[:, 1]], Vb[T[:, 2]]),
+                        Wb[T])
+    D = reaching.max_distance
+    far = stopped.inpainted & (sq_dist > D * D)
+    assert far.sum() >= 100 and np.all(sq_dist[far] < 4 * D * D)
+    gap = lambda r: np.abs(np.asarray(r.weights)[far] - closest[far]).sum(axis=1).mean()  # noqa: E731
+    assert gap(reaching) < 0.8 * gap(stopped)
 
 
 def test_the_pull_does_not_depend_on_the_dirichlet_weight():

@@ -42,6 +42,8 @@ _SETTING_FLAGS = (
      help="weight of the Dirichlet term in the inpainting energy")),
     ("--closest-prior", "closest_prior", dict(type=float, metavar="MU",
      help="pull of inpainted points toward their closest-point weights (0: pure inpainting)")),
+    ("--pull-reach", "pull_reach", dict(type=float, metavar="R",
+     help="points whose normals pass the angle test are pulled up to R x D off the body (1: only within D)")),
     ("--contact-width", "contact_width", dict(type=float, metavar="W",
      help="points within W x D of the body are in contact: the pull fades over it, smoothing leaves them, "
           "only they can be inner layers")),

@@ -93,8 +93,14 @@ class TransferSettings:
         pull and the Dirichlet term balance at a length of D·√(λ/μ) = D/√3),
         fading with the distance d as exp(−(d / (w·D))²), shifted to reach zero
         at D. Points that fail only the angle test (shoe straps, a dress over the
-        thighs) keep near the body's weights; points beyond D are inpainted as
-        before. 0 is the paper's pure inpainting. Measured in docs/quality.md.
+        thighs) keep near the body's weights. Beyond D, see ``pull_reach``. 0 is the
+        paper's pure inpainting. Measured in docs/quality.md.
+    pull_reach : float
+        How far beyond D the pull reaches, as a multiple of D, for points that pass
+        the angle test: such a point at distance d is pulled as a point at
+        d / ``pull_reach`` would be, so the pull fades to zero at ``pull_reach`` × D.
+        A garment standing off the body farther than its own D (a looser shoe, hair)
+        keeps near the body part beneath it. 1 stops the pull at D.
     contact_width : float
         w above, as a fraction of D: points within w·D of the body are in
         contact. The pull fades over that width, smoothing leaves them alone
@@ -115,6 +121,7 @@ class TransferSettings:
     prune: str = "smooth"
     dirichlet_weight: float = 300.0
     closest_prior: float = 900.0
+    pull_reach: float = 2.0
     contact_width: float = 0.5
     island_policy: str = "auto"
     solver: str = "auto"
@@ -130,6 +137,7 @@ class TransferSettings:
             (self.prune in PRUNE_MODES, f"prune must be one of {PRUNE_MODES}"),
             (self.dirichlet_weight >= 0, "dirichlet_weight must be >= 0"),
             (self.closest_prior >= 0 and math.isfinite(self.closest_prior), "closest_prior must be >= 0"),
+            (1 <= self.pull_reach and math.isfinite(self.pull_reach), "pull_reach must be a finite number >= 1"),
             (0 < self.contact_width < 1, "contact_width must be within (0, 1)"),
             (self.island_policy in ISLAND_POLICIES, f"island_policy must be one of {ISLAND_POLICIES}"),
             (self.solver in SOLVERS, f"solver must be one of {SOLVERS}"),

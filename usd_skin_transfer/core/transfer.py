@@ -11,7 +11,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
-from . import cleanup, influences, inpainting, islands, layers, neighbourhood, smoothing, winding
+from . import cleanup, contact, influences, inpainting, islands, layers, neighbourhood, smoothing, winding
 from .native import jit
 from ..errors import InputError, MeshError
 from .matching import BodySurface, angle_ok, match
@@ -101,20 +101,9 @@ class _Solve:
             self.m["matched"] = self.m["matched"] | inner
         return inner
 
-    def contact(self):
-        """(n,) how much each point is in contact with the body: 1 on it, 0 from D.
-
-        The Gaussian of width ``contact_width`` × D, lowered to reach zero at D:
-        continuous, and nothing beyond D.
-        """
-        reach = self.contact_distance
-        floor = np.exp(-(self.D / reach) ** 2)
-        return np.maximum(np.exp(-self.m["sq_dist"] / (reach * reach)) - floor, 0.0) / (1.0 - floor)
-
     def smoothing_strength(self):
         """(n,) blend factor of a sweep: none in contact, ramping in from ``contact_width`` × D to D."""
-        width = self.settings.contact_width
-        ramp = np.clip((np.sqrt(self.m["sq_dist"]) / self.D - width) / (1.0 - width), 0.0, 1.0)
+        ramp = contact.smoothing_ramp(self.m["sq_dist"], self.D, self.settings.contact_width)
         return self.settings.smooth_strength * ramp
 
     def _prior(self):
@@ -123,9 +112,11 @@ class _Solve:
         if mu <= 0:
             return None
         # m_i / D²: a pull per unit area, over the area D² the match reaches, on any mesh.
-        # Only points within D (those the angle test rejected) are pulled, and points
-        # beyond D bring no joints into the solve (each joint costs a pass over the factor).
-        strength = mu * self.Q.mass / (self.D * self.D) * self.contact()
+        # Points beyond the pull's reach bring no joints into the solve (each joint
+        # costs a pass over the factor).
+        share = contact.pull_weight(self.m["sq_dist"], self.m["within_angle"], self.D, self.settings.contact_width,
+                                    self.settings.pull_reach)
+        strength = mu * self.Q.mass / (self.D * self.D) * share
         strength[self.mask] = 0.0  # points the artist forced to be inpainted are never pulled to a copy
         return strength, self.m["weights"]
 
