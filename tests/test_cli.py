@@ -196,3 +196,14 @@ def test_summary_line_shows_the_total_time_once_and_inner_layers():
     assert line.endswith("K=4, 0.25s") and "6 matched (3 as inner layers), 4 inpainted" in line
     plain = GarmentReport("/Char/Garments/Shirt", "bound", points=10, matched=10, timings={"solve": 0.5})
     assert "as inner layers" not in summary_line(plain) and summary_line(plain).endswith("0.50s")
+
+
+def test_every_transfer_setting_has_a_flag_and_a_bad_value_is_a_usage_error(capsys):
+    import dataclasses
+
+    from usd_skin_transfer import TransferSettings
+    from usd_skin_transfer.cli import _SETTING_FLAGS
+
+    assert sorted(field for _, field, _ in _SETTING_FLAGS) == sorted(f.name for f in dataclasses.fields(TransferSettings))
+    assert main(["stage.usda", "--pull-reach", "0.5"]) == 2
+    assert "pull_reach" in capsys.readouterr().err
