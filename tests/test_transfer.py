@@ -18,18 +18,23 @@ def assert_valid(result, n):
     assert (W > 0).sum(axis=1).max() <= result.max_influences
 
 
+def _closest_point_weights(V, Vb, Fb, Wb):
+    """Brute force (libigl, not our search tree): (n,) squared distances to the body and
+    (n,J) the body's weights blended at the closest points."""
+    import igl
+
+    sq_dist, face, point = igl.point_mesh_squared_distance(V, Vb, Fb)
+    T = Fb[face]
+    bary = igl.barycentric_coordinates(point, Vb[T[:, 0]], Vb[T[:, 1]], Vb[T[:, 2]])
+    return sq_dist, np.einsum("qk,qkj->qj", bary, Wb[T])
+
+
 def test_tight_garment_copies_closest_point_weights():
     Vb, Fb, Wb, _, _ = body_and_garment()
     Vg, Fg = grid_tube(30, 20, 0.152, 0.6, y0=0.2)
     result = transfer_weights(Vb, Fb, Wb, Vg, Fg, TransferSettings(max_influences=4))
     assert result.matched.all() and not result.inpainted.any()
-    # Brute force: project on every body triangle, blend the body's weights.
-    import igl
-
-    sq, face, point = igl.point_mesh_squared_distance(Vg, Vb, Fb)
-    T = Fb[face]
-    bary = igl.barycentric_coordinates(point, Vb[T[:, 0]], Vb[T[:, 1]], Vb[T[:, 2]])
-    expected = np.einsum("qk,qkj->qj", bary, Wb[T])
+    _, expected = _closest_point_weights(Vg, Vb, Fb, Wb)
     expected = fade_small(expected, TOLERANCES.weight_floor)  # engine-ready: influences under 1 % are dropped
     expected /= expected.sum(axis=1, keepdims=True)
     assert np.allclose(result.weights, expected, atol=1e-9)
@@ -314,12 +319,7 @@ def test_closest_point_pull_moves_angle_rejected_points_within_D_toward_the_body
     pulled = transfer_weights(Vb, Fb, Wb, Vg, Fg)
     assert_valid(pulled, len(Vg))
     assert np.array_equal(pure.inpainted, pulled.inpainted)  # the pull changes weights, not the match
-    _, face, point = BodySurface(Vb, Fb, Wb).closest_points(Vg)
-    import igl
-
-    T = Fb[face]
-    closest = np.einsum("qk,qkj->qj", igl.barycentric_coordinates(point, Vb[T[:, 0]], Vb[T[:, 1]], Vb[T[:, 2]]),
-                        Wb[T])
+    _, closest = _closest_point_weights(Vg, Vb, Fb, Wb)
     near = pure.inpainted & pure.rejected_angle  # within D, normals off: pulled
     assert near.any()
     gap = lambda r: np.abs(np.asarray(r.weights)[near] - closest[near]).sum(axis=1).mean()  # noqa: E731
@@ -343,12 +343,7 @@ def test_the_pull_reaches_points_standing_beyond_D_whose_normals_agree():
     stopped = transfer_weights(Vb, Fb, Wb, Vg, Fg, TransferSettings(pull_reach=1.0))
     reaching = transfer_weights(Vb, Fb, Wb, Vg, Fg)
     assert_valid(reaching, len(Vg))
-    sq_dist, face, point = BodySurface(Vb, Fb, Wb).closest_points(Vg)
-    import igl
-
-    T = Fb[face]
-    closest = np.einsum("qk,qkj->qj", igl.barycentric_coordinates(point, Vb[T[:, 0]], Vb[T[:, 1]], Vb[T[:, 2]]),
-                        Wb[T])
+    sq_dist, closest = _closest_point_weights(Vg, Vb, Fb, Wb)
     D = reaching.max_distance
     far = stopped.inpainted & (sq_dist > D * D)
     assert far.sum() >= 100 and np.all(sq_dist[far] < 4 * D * D)
