@@ -74,3 +74,14 @@ def test_the_looser_fit_probe_can_move_only_the_named_garments():
     step = np.linalg.norm(collar[1].points - collar[0].points, axis=1)
     D = 0.05 * np.linalg.norm(np.ptp(collar[0].points, axis=0))
     assert np.allclose(step[step > 0], 0.5 * D)
+
+
+def test_shoes_standing_half_a_D_off_the_feet_clear_the_bar(shared_cases):
+    # Change 11 of issue 13: the pull reaches them beyond D. Before it the dress heels and
+    # the sweater's boots missed on error against closest point.
+    quality = _quality_module()
+    judged = quality.run(argparse.Namespace(case=None, pictures=None, half=None, set=None, inflate=0.5,
+                                            inflate_only=["Footwear", "Feet"]))
+    shoes = [r for r in judged if r["garment"].endswith(("Footwear", "Feet"))]
+    assert len(shoes) >= 7
+    assert [r["garment"] for r in shoes if not quality.passes(r)] == []
