@@ -11,6 +11,7 @@ Only the rows touched (region and its 1-ring) and the joints non-zero there
 are gathered into a dense block, so the cost does not grow with J.
 """
 
+import contextlib
 import logging
 import os
 from concurrent import futures
@@ -65,15 +66,12 @@ def jacobi_compiled(W, order, indptr, indices, steps, strength):
     # rows outside ``order`` are the same in both.
     read, write = (W.copy(), W) if steps % 2 == 1 else (W, W.copy())
     threads = min(_MAX_THREADS, os.cpu_count() or 1) if order.size >= _PARALLEL_ROWS else 1
-    if threads == 1:
-        for _ in range(steps):
-            sweep(read, write, order, indptr, indices, strength)
-            read, write = write, read
-        return
     chunks = np.array_split(order, threads)
-    with futures.ThreadPoolExecutor(max_workers=threads) as pool:
+    # One chunk runs inline: a thread pool costs about 1 ms a call, more than a small sweep.
+    with futures.ThreadPoolExecutor(max_workers=threads) if threads > 1 else contextlib.nullcontext() as pool:
+        run = map if pool is None else pool.map
         for _ in range(steps):
-            list(pool.map(lambda rows: sweep(read, write, rows, indptr, indices, strength), chunks))
+            list(run(lambda rows: sweep(read, write, rows, indptr, indices, strength), chunks))
             read, write = write, read
 
 
