@@ -6,6 +6,7 @@ benchmarks/quality.py prints the numbers.
 """
 
 import argparse
+import contextlib
 import importlib.util
 import sys
 from pathlib import Path
@@ -16,15 +17,22 @@ import pytest
 BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 
 
-def _quality_module():
+@contextlib.contextmanager
+def _benchmarks_importable():
+    """benchmarks/ on sys.path for the duration (its helpers import each other by name)."""
     sys.path.insert(0, str(BENCHMARKS))
     try:
+        yield
+    finally:
+        sys.path.remove(str(BENCHMARKS))
+
+
+def _quality_module():
+    with _benchmarks_importable():
         spec = importlib.util.spec_from_file_location("quality_benchmark", BENCHMARKS / "quality.py")
         module = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(module)
         return module
-    finally:
-        sys.path.remove(str(BENCHMARKS))
 
 
 @pytest.fixture(scope="module")
@@ -61,11 +69,8 @@ def test_the_layered_dress_follows_the_body_and_beats_its_authors_there(rows):
 
 
 def test_the_looser_fit_probe_can_move_only_the_named_garments():
-    sys.path.insert(0, str(BENCHMARKS))
-    try:
+    with _benchmarks_importable():
         import _cases
-    finally:
-        sys.path.remove(str(BENCHMARKS))
     case = _cases.load_stage(_cases.SAMPLE_STAGE, name="sample_character")
     looser = _cases.inflated(case, 0.5, only=["Collar"])
     moved = {g.path: not np.array_equal(g.points, h.points) for g, h in zip(case.garments, looser.garments)}
