@@ -8,7 +8,6 @@ released) for large ones.
 
 import concurrent.futures
 import logging
-import os
 
 import igl
 import numpy as np
@@ -147,7 +146,7 @@ class BodySurface:
         chunks = [(start, min(start + QUERY_CHUNK, len(P))) for start in range(0, len(P), QUERY_CHUNK)]
         if len(chunks) <= 2:
             return search((0, len(P)))
-        with concurrent.futures.ThreadPoolExecutor(max_workers=min(8, os.cpu_count() or 1)) as pool:
+        with concurrent.futures.ThreadPoolExecutor(max_workers=jit.thread_count()) as pool:
             parts = list(pool.map(search, chunks))
         return tuple(np.concatenate(column) for column in zip(*parts))
 

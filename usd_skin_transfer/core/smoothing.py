@@ -13,7 +13,6 @@ are gathered into a dense block, so the cost does not grow with J.
 
 import contextlib
 import logging
-import os
 from concurrent import futures
 
 import numpy as np
@@ -26,7 +25,6 @@ log = logging.getLogger(__name__)
 
 # A sweep's rows are independent; from this many, chunks of them run on a thread each.
 _PARALLEL_ROWS = 50_000
-_MAX_THREADS = 8
 
 
 def jacobi_python(W, order, indptr, indices, steps, strength):
@@ -65,7 +63,7 @@ def jacobi_compiled(W, order, indptr, indices, steps, strength):
     # Two buffers swapped each sweep, started so that the last sweep writes into W;
     # rows outside ``order`` are the same in both.
     read, write = (W.copy(), W) if steps % 2 == 1 else (W, W.copy())
-    threads = min(_MAX_THREADS, os.cpu_count() or 1) if order.size >= _PARALLEL_ROWS else 1
+    threads = jit.thread_count() if order.size >= _PARALLEL_ROWS else 1
     chunks = np.array_split(order, threads)
     # One chunk runs inline: a thread pool costs about 1 ms a call, more than a small sweep.
     with futures.ThreadPoolExecutor(max_workers=threads) if threads > 1 else contextlib.nullcontext() as pool:

@@ -12,12 +12,22 @@ save, so callers choose the kernel by size.
 import contextlib
 import dataclasses
 import functools
+import os
 import sys
+
+#: Most threads one garment's parallel loops take, so that a batch worker on a
+#: many-core node leaves the other cores to the other workers.
+MAX_THREADS = 8
 
 
 def numba_loaded():
     """True when numba is already imported in this process (the load is paid)."""
     return "numba" in sys.modules
+
+
+def thread_count():
+    """Threads for one parallel loop: the machine's cores, at most :data:`MAX_THREADS`."""
+    return min(MAX_THREADS, os.cpu_count() or 1)
 
 
 def worth_it(size, threshold="faces"):
