@@ -31,7 +31,7 @@ Usage::
     python benchmarks/quality.py [--json out.json] [--pictures DIR] [--case NAME ...]
                                  [--half A|B] [--set field=value ...]
                                  [--laplacian ours|robust-laplacian] [--subdivide N] [--inflate K]
-                                 [--inflate-only NAME ...] [--double-sided]
+                                 [--inflate-only NAME ...] [--flare K] [--double-sided]
 """
 
 import argparse
@@ -49,6 +49,7 @@ sys.path[:0] = [str(Path(__file__).resolve().parent), str(Path(__file__).resolve
 import numpy as np  # noqa: E402
 
 import _cases  # noqa: E402
+import _probes  # noqa: E402
 from usd_skin_transfer import TransferSettings, transfer_weights  # noqa: E402
 from usd_skin_transfer.core import BodySurface  # noqa: E402
 from usd_skin_transfer.quality import baselines, evaluation as ev  # noqa: E402
@@ -242,6 +243,14 @@ def patch_constant(text):
         setattr(module, name, type(getattr(module, name))(value))
 
 
+def _probed(case, args):
+    """The case as the probes of ``args`` change it (each is off unless asked for)."""
+    case = _probes.subdivided(case, getattr(args, "subdivide", 0))
+    case = _probes.inflated(case, getattr(args, "inflate", 0.0), getattr(args, "inflate_only", None))
+    case = _probes.flared(case, getattr(args, "flare", 0.0))
+    return _probes.double_sided(case) if getattr(args, "double_sided", False) else case
+
+
 def run(args):
     """Score every garment of every selected case; returns the list of row dicts."""
     settings = parse_settings(getattr(args, "set", None))
@@ -252,9 +261,7 @@ def run(args):
     for case in _cases.iter_cases():
         if (args.case and case.name not in args.case) or (getattr(args, "half", None) not in (None, half_of(case.name))):
             continue
-        case = _cases.inflated(_cases.subdivided(case, getattr(args, "subdivide", 0)), getattr(args, "inflate", 0.0),
-                               getattr(args, "inflate_only", None))
-        case = _cases.double_sided(case) if getattr(args, "double_sided", False) else case
+        case = _probed(case, args)
         sk = case.skeleton
         poses = test_poses(sk.joints, sk.parents, sk.bind, sk.up_axis)
         frame = body_frame(sk.bind[:, 3, :3], find_roles(sk.joints, sk.parents), sk.up_axis)
@@ -297,6 +304,8 @@ def main(argv=None):
                         help="move every garment K × its D off the body first (a looser fit)")
     parser.add_argument("--inflate-only", nargs="+", metavar="NAME",
                         help="with --inflate, move only the garments whose path contains a NAME (e.g. Footwear Feet)")
+    parser.add_argument("--flare", type=float, default=0.0, metavar="K",
+                        help="flare every garment first: K × its D off the body at its bottom, none at its top")
     parser.add_argument("--double-sided", action="store_true",
                         help="give every garment face a twin wound the other way (cloth seen from both sides)")
     parser.add_argument("--laplacian", choices=("ours", "robust-laplacian"), default="ours",

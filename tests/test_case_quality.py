@@ -71,14 +71,31 @@ def test_the_layered_dress_follows_the_body_and_beats_its_authors_there(rows):
 def test_the_looser_fit_probe_can_move_only_the_named_garments():
     with _benchmarks_importable():
         import _cases
+        import _probes
     case = _cases.load_stage(_cases.SAMPLE_STAGE, name="sample_character")
-    looser = _cases.inflated(case, 0.5, only=["Collar"])
+    looser = _probes.inflated(case, 0.5, only=["Collar"])
     moved = {g.path: not np.array_equal(g.points, h.points) for g, h in zip(case.garments, looser.garments)}
     assert moved == {g.path: g.path.endswith("/Collar") for g in case.garments}
     collar, = [(g, h) for g, h in zip(case.garments, looser.garments) if g.path.endswith("/Collar")]
     step = np.linalg.norm(collar[1].points - collar[0].points, axis=1)
     D = 0.05 * np.linalg.norm(np.ptp(collar[0].points, axis=0))
     assert np.allclose(step[step > 0], 0.5 * D)
+
+
+def test_the_flared_fit_probe_moves_each_garment_more_the_lower_its_points():
+    with _benchmarks_importable():
+        import _cases
+        import _probes
+    case = _cases.load_stage(_cases.SAMPLE_STAGE, name="sample_character")
+    flared = _probes.flared(case, 2.0)
+    up = "XYZ".index(case.skeleton.up_axis)
+    for before, after in zip(case.garments, flared.garments):
+        step = np.linalg.norm(after.points - before.points, axis=1)
+        D = 0.05 * np.linalg.norm(np.ptp(before.points, axis=0))
+        height = before.points[:, up]
+        share = (height.max() - height) / np.ptp(height)
+        assert np.allclose(step, 2.0 * D * share), before.path
+    assert _probes.flared(case, 0.0) is case
 
 
 def test_shoes_standing_half_a_D_off_the_feet_clear_the_bar(shared_cases):

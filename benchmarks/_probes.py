@@ -1,0 +1,131 @@
+"""Probes for the benchmarks: each returns a case changed the way characters nobody tuned for differ.
+
+Denser meshes of the same surface (:func:`subdivided`), cloth seen from both sides
+(:func:`double_sided`), a looser fit (:func:`inflated`) and a flared one
+(:func:`flared`). The authors' weights still fit every point, so the same bar applies.
+"""
+
+import dataclasses
+
+import igl
+import numpy as np
+from _cases import Mesh
+
+
+def subdivide(points, faces, values=()):
+    """Split every triangle into four at its edge midpoints (the surface does not move).
+
+    Parameters
+    ----------
+    points : (n,3) float array
+    faces : (m,3) int array
+    values : sequence of (n,k) arrays
+        Per-point values (weights), interpolated linearly to the midpoints.
+
+    Returns
+    -------
+    points : (n+e,3) float array, the originals first
+    faces : (4m,3) int64 array
+    values : list of (n+e,k) arrays
+    """
+    F = np.asarray(faces, dtype=np.int64)
+    edges = np.sort(np.concatenate([F[:, [1, 2]], F[:, [2, 0]], F[:, [0, 1]]]), axis=1)
+    unique, inverse = np.unique(edges, axis=0, return_inverse=True)
+    mid = len(points) + inverse.reshape(3, -1).T            # (m,3): midpoint opposite each corner
+    a, b, c = F.T
+    ma, mb, mc = mid.T
+    new_faces = np.vstack([np.column_stack(t) for t in ((a, mc, mb), (b, ma, mc), (c, mb, ma), (ma, mb, mc))])
+    new_points = np.vstack([points, 0.5 * (points[unique[:, 0]] + points[unique[:, 1]])])
+    new_values = [np.vstack([v, 0.5 * (v[unique[:, 0]] + v[unique[:, 1]])]) for v in values]
+    return new_points, new_faces, new_values
+
+
+def subdivided(case, times):
+    """The case with every garment (and its author weights) subdivided ``times`` times."""
+    if times <= 0:
+        return case
+    garments, truth = [], {}
+    for g in case.garments:
+        P, F = g.points, g.faces
+        T = [case.truth[g.path]] if g.path in case.truth else []
+        for _ in range(times):
+            P, F, T = subdivide(P, F, T)
+        garments.append(Mesh(g.path, P, F))
+        if T:
+            truth[g.path] = T[0]
+    return dataclasses.replace(case, name=f"{case.name}", garments=garments, truth=truth)
+
+
+def double_sided(case):
+    """The case with every garment face doubled by its reverse, on the same points.
+
+    Real-time assets often model cloth seen from both sides this way; the
+    surface, its points and the authors' weights are unchanged.
+    """
+    garments = [Mesh(g.path, g.points, np.vstack([g.faces, g.faces[:, ::-1]])) for g in case.garments]
+    return dataclasses.replace(case, garments=garments)
+
+
+def _vertex_normals(points, faces):
+    """Area-weighted unit vertex normals (zero where they cancel)."""
+    P = points[faces]
+    face_normals = np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0])
+    N = np.zeros_like(points)
+    for k in range(3):
+        np.add.at(N, faces[:, k], face_normals)
+    length = np.linalg.norm(N, axis=1, keepdims=True)
+    return np.divide(N, length, out=np.zeros_like(N), where=length > 0)
+
+
+def _moved_off_the_body(case, amount_of, only):
+    """The case with each garment point moved ``amount_of(garment)`` (n,) × its D off the body.
+
+    Each point moves along its normal, turned to face away from the body where it faces
+    it, so an inner layer (its normals face the body) moves out with its outer layer
+    instead of sinking into the body: the garment keeps its thickness. With ``only``
+    (names), just the garments whose path contains one of them move.
+    """
+    body = case.body
+    body_normals = igl.per_face_normals(body.points, body.faces.astype(np.int64), np.zeros(3))
+    garments = []
+    for g in case.garments:
+        if only and not any(name in g.path for name in only):
+            garments.append(g)
+            continue
+        D = 0.05 * float(np.linalg.norm(np.ptp(g.points, axis=0)))
+        normals = _vertex_normals(g.points, g.faces)
+        _, face, _ = igl.point_mesh_squared_distance(g.points, body.points, body.faces.astype(np.int64))
+        facing_body = np.einsum("ij,ij->i", normals, body_normals[face]) < 0
+        normals[facing_body] *= -1
+        garments.append(Mesh(g.path, g.points + (amount_of(g) * D)[:, None] * normals, g.faces))
+    return dataclasses.replace(case, garments=garments)
+
+
+def inflated(case, amount, only=None):
+    """The case with every garment moved ``amount`` × its D (5 % of its diagonal) off the body.
+
+    A looser fit of the same garment: fewer points match and more are inpainted,
+    while the authors' weights still fit its points. With ``only`` (names), just the
+    garments whose path contains one of them move: a looser shoe on a fitted outfit.
+    """
+    if amount == 0:
+        return case
+    return _moved_off_the_body(case, lambda g: np.full(len(g.points), float(amount)), only)
+
+
+def flared(case, amount, only=None):
+    """The case with every garment flared: ``amount`` × its D off the body at its bottom.
+
+    A point moves ``amount`` × D × t off the body (as :func:`inflated` moves it), t
+    going from 0 at the garment's top to 1 at its bottom along the skeleton's up axis:
+    the waist of a pair of trousers stays where it is and the hem stands off the legs,
+    like flared trousers or a loose shirt hanging from the shoulders.
+    """
+    if amount == 0:
+        return case
+    up = "XYZ".index((case.skeleton.up_axis or "Y").upper())
+
+    def amount_of(g):
+        height = g.points[:, up]
+        return float(amount) * (height.max() - height) / max(float(np.ptp(height)), 1e-300)
+    return _moved_off_the_body(case, amount_of, only)
