@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from meshes import body_and_garment, ring_strip, sphere, tube_body
+from meshes import body_and_garment, hemmed_tube, ring_strip, sphere, tube_body
 from usd_skin_transfer import transfer_weights
 from usd_skin_transfer.core import cleanup, layers, winding
 
@@ -110,6 +110,19 @@ def test_without_inner_layers_left_out_the_vote_turns_the_lined_top(monkeypatch)
     monkeypatch.setattr(layers, "layered_points",
                         lambda V, F, N, points, body, D: (np.zeros(len(points), bool), np.zeros((len(points), 3))))
     assert transfer_weights(Vb, Fb, Wb, V, F).flipped_pieces == 1
+
+
+def test_a_garment_wound_inside_out_gets_the_weights_it_gets_wound_outwards():
+    # The turned piece's faces turn with its normals: its hem facing is still found as
+    # an inner layer, whose test casts rays at faces by the way they face.
+    Vb, Fb, Wb = tube_body()
+    V, F, facing = hemmed_tube()
+    outwards = transfer_weights(Vb, Fb, Wb, V, F)
+    inside_out = transfer_weights(Vb, Fb, Wb, V, F[:, ::-1])
+    assert (outwards.flipped_pieces, inside_out.flipped_pieces) == (0, 1)
+    assert outwards.inner_layer[facing].any()
+    assert np.array_equal(inside_out.inner_layer, outwards.inner_layer)
+    assert np.abs(inside_out.weights - outwards.weights).max() < 1e-9
 
 
 def _brute_distinct(F):

@@ -85,6 +85,9 @@ class _Solve:
             sign = np.where((self.labels >= 0) & flip[np.maximum(self.labels, 0)], -1.0, 1.0)
             self.m["cos"] = self.m["cos"] * sign
             normals = normals * sign[:, None]
+            # The faces turn with their normals: the inner layers' rays meet faces by how they face.
+            turned = flip[self.labels[self.F_oriented[:, 0]]]
+            self.F_oriented = np.where(turned[:, None], self.F_oriented[:, ::-1], self.F_oriented)
             ok = angle_ok(self.m["cos"], normals, normals, self.settings.max_angle, self.settings.allow_flipped_normals)
             self.m["within_angle"] = ok
             self.m["matched"] = ok & self.m["within_distance"]
