@@ -1,8 +1,8 @@
 """Probes for the benchmarks: each returns a case changed the way characters nobody tuned for differ.
 
 Denser meshes of the same surface (:func:`subdivided`), cloth seen from both sides
-(:func:`double_sided`), a looser fit (:func:`inflated`) and a flared one
-(:func:`flared`). The authors' weights still fit every point, so the same bar applies.
+(:func:`double_sided`), garments exported inside out (:func:`inside_out`), a looser
+fit (:func:`inflated`) and a flared one (:func:`flared`). The authors' weights still fit every point, so the same bar applies.
 """
 
 import dataclasses
@@ -63,6 +63,15 @@ def double_sided(case):
     surface, its points and the authors' weights are unchanged.
     """
     garments = [Mesh(g.path, g.points, np.vstack([g.faces, g.faces[:, ::-1]])) for g in case.garments]
+    return dataclasses.replace(case, garments=garments)
+
+
+def inside_out(case):
+    """The case with every garment face wound the other way (an export that flips the winding).
+
+    The surface, its points and the authors' weights are unchanged.
+    """
+    garments = [Mesh(g.path, g.points, np.ascontiguousarray(g.faces[:, ::-1])) for g in case.garments]
     return dataclasses.replace(case, garments=garments)
 
 

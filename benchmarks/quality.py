@@ -31,7 +31,7 @@ Usage::
     python benchmarks/quality.py [--json out.json] [--pictures DIR] [--case NAME ...]
                                  [--half A|B] [--set field=value ...]
                                  [--laplacian ours|robust-laplacian] [--subdivide N] [--inflate K]
-                                 [--inflate-only NAME ...] [--flare K] [--double-sided]
+                                 [--inflate-only NAME ...] [--flare K] [--inside-out] [--double-sided]
 """
 
 import argparse
@@ -248,6 +248,7 @@ def _probed(case, args):
     case = _probes.subdivided(case, getattr(args, "subdivide", 0))
     case = _probes.inflated(case, getattr(args, "inflate", 0.0), getattr(args, "inflate_only", None))
     case = _probes.flared(case, getattr(args, "flare", 0.0))
+    case = _probes.inside_out(case) if getattr(args, "inside_out", False) else case
     return _probes.double_sided(case) if getattr(args, "double_sided", False) else case
 
 
@@ -306,6 +307,8 @@ def main(argv=None):
                         help="with --inflate, move only the garments whose path contains a NAME (e.g. Footwear Feet)")
     parser.add_argument("--flare", type=float, default=0.0, metavar="K",
                         help="flare every garment first: K × its D off the body at its bottom, none at its top")
+    parser.add_argument("--inside-out", action="store_true",
+                        help="wind every garment face the other way first (an export that flips the winding)")
     parser.add_argument("--double-sided", action="store_true",
                         help="give every garment face a twin wound the other way (cloth seen from both sides)")
     parser.add_argument("--laplacian", choices=("ours", "robust-laplacian"), default="ours",

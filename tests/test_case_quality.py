@@ -98,6 +98,16 @@ def test_the_flared_fit_probe_moves_each_garment_more_the_lower_its_points():
     assert _probes.flared(case, 0.0) is case
 
 
+def test_the_inside_out_probe_winds_every_face_the_other_way():
+    with _benchmarks_importable():
+        import _cases
+        import _probes
+    case = _cases.load_stage(_cases.SAMPLE_STAGE, name="sample_character")
+    for before, after in zip(case.garments, _probes.inside_out(case).garments):
+        assert np.array_equal(after.points, before.points)
+        assert np.array_equal(after.faces, before.faces[:, ::-1])
+
+
 def test_shoes_standing_half_a_D_off_the_feet_clear_the_bar(shared_cases):
     # Change 11 of issue 13: the pull reaches them beyond D. Before it the dress heels and
     # the sweater's boots missed on error against closest point.
