@@ -125,6 +125,47 @@ def test_a_garment_wound_inside_out_gets_the_weights_it_gets_wound_outwards():
     assert np.abs(inside_out.weights - outwards.weights).max() < 1e-9
 
 
+def closed_pad(n_around=48, n_inner=12, n_outer=7, inner_radius=0.155, outer_radius=0.175, y0=0.4, height=0.2):
+    """A closed band of two layers round the tube body, like a knee pad; wound outwards.
+
+    Its inner layer (``n_inner`` rings) lies 5 mm off the body and faces it; its outer
+    layer (``n_outer`` rings, fewer points) lies 2.5 cm off, within D. So near the body
+    more points face it than face away, whichever way the band is wound.
+
+    Returns
+    -------
+    V : (n,3) float array
+    F : (m,3) int array
+    inner : (n,) bool array
+    """
+    theta = np.linspace(0, 2 * np.pi, n_around, endpoint=False)
+    ring = lambda r, y: np.stack([r * np.cos(theta), np.full_like(theta, y), r * np.sin(theta)], 1)  # noqa: E731
+    V = np.vstack([ring(outer_radius, y) for y in np.linspace(y0 + height, y0, n_outer)]
+                  + [ring(inner_radius, y) for y in np.linspace(y0, y0 + height, n_inner)])
+    idx = np.arange(len(V)).reshape(-1, n_around)
+    F = np.asarray([f for i in range(len(idx)) for f in ring_strip(idx[i], idx[(i + 1) % len(idx)])], dtype=np.int64)
+    first = V[F[0]]  # a face of the outer layer: its normal must point away from the axis
+    if np.cross(first[1] - first[0], first[2] - first[0]) @ (first.mean(axis=0) * [1.0, 0.0, 1.0]) < 0:
+        F = F[:, ::-1]
+    inner = np.zeros(len(V), dtype=bool)
+    inner[n_outer * n_around:] = True
+    return V, F, inner
+
+
+def test_a_pad_of_two_layers_wound_inside_out_is_turned():
+    # Inside out, its inner layer faces away from the body and outvotes the outer layer;
+    # the inner layer is found from the other side and does not vote, so the pad turns.
+    Vb, Fb, Wb = tube_body()
+    V, F, inner = closed_pad()
+    assert volumes(V, F)[0] > 0
+    outwards = transfer_weights(Vb, Fb, Wb, V, F)
+    inside_out = transfer_weights(Vb, Fb, Wb, V, F[:, ::-1])
+    assert (outwards.flipped_pieces, inside_out.flipped_pieces) == (0, 1)
+    assert outwards.inner_layer[inner].mean() > 0.8
+    assert np.array_equal(inside_out.inner_layer, outwards.inner_layer)
+    assert np.abs(inside_out.weights - outwards.weights).max() < 1e-9
+
+
 def _brute_distinct(F):
     seen, kept = set(), []
     for face in F:

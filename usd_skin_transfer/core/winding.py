@@ -12,7 +12,9 @@ count as that evidence:
 * a point with the garment's own outer layer behind it (see
   :func:`.layers.outer_layer_behind`) is the inner layer of a piece with
   thickness: on a piece wound outwards it faces the body. A loose double-layered
-  top's inner layer lies nearer the body than its outer one and outvoted it;
+  top's inner layer lies nearer the body than its outer one and outvoted it. The
+  test is made both ways, so a piece with thickness exported inside out (its inner
+  layer facing away, with the layer behind it the other way) does not vote with it;
 * a closed piece says where its outside is by its enclosed volume, whatever
   lies near it (a knee pad wrapped round the knee faces the body from its inner side).
 """
@@ -99,14 +101,27 @@ def inward_pieces(V, F, N, labels, count, m, body, max_distance):
     (count,) bool array
     """
     near = m["within_distance"] & (labels >= 0)
-    vote = np.bincount(labels[near], weights=m["cos"][near], minlength=count)
-    if not (vote < 0).any():  # the usual garment: no rays cast, no volume measured
+    cos = m["cos"]
+    facing = np.bincount(labels[near], weights=np.maximum(cos[near], 0.0), minlength=count)
+    away = np.bincount(labels[near], weights=np.maximum(-cos[near], 0.0), minlength=count)
+    vote = facing - away
+    # Doubtful: a piece that votes inwards, or outwards by less than its points facing
+    # away from the body vote against it. The latter may be a piece with thickness wound
+    # inside out, both layers near the body: its inner layer then faces away and votes
+    # for it. (With the outer layer far off, as on a lined top, nothing tells it from an
+    # ordinary piece but a ray from every point: left alone.)
+    doubtful = facing < 2.0 * away
+    if not doubtful.any():  # the usual garment: no rays cast, no volume measured
         return vote < 0
-    doubtful = near & (m["cos"] < 0) & (vote < 0)[np.maximum(labels, 0)]
-    if doubtful.any():
-        points = np.flatnonzero(doubtful)
-        layered = points[layers.layered_points(V, F, N, points, body, max_distance)[0]]
-        vote -= np.bincount(labels[layered], weights=m["cos"][layered], minlength=count)
+    near_doubtful = near & doubtful[np.maximum(labels, 0)]
+    # Inner layers do not vote, as the piece is wound (they face the body) or as it
+    # would be turned (they face away): the same points either way, so a piece and its
+    # inside-out twin get opposite votes.
+    for points, faces, normals in ((np.flatnonzero(near_doubtful & (cos < 0)), F, N),
+                                   (np.flatnonzero(near_doubtful & (cos > 0)), F[:, ::-1], -N)):
+        if points.size:
+            layered = points[layers.layered_points(V, faces, normals, points, body, max_distance)[0]]
+            vote -= np.bincount(labels[layered], weights=cos[layered], minlength=count)
     turn = vote < 0
     candidates = np.flatnonzero(turn)
     if candidates.size:
