@@ -65,6 +65,14 @@ def test_a_piece_wound_one_way_on_both_sides_of_an_edge_is_not_closed():
     assert np.isnan(volumes(CUBE_V, flipped)).all()
 
 
+def _wound_outwards(V, F):
+    """``F``, reversed if its first face (on the outer side) faces the Y axis; (m,3) int array."""
+    first = V[F[0]]
+    if np.cross(first[1] - first[0], first[2] - first[0]) @ (first.mean(axis=0) * [1.0, 0.0, 1.0]) < 0:
+        return F[:, ::-1]
+    return F
+
+
 def lined_top(n_around=48, n_rings=20, inner_radius=0.16, outer_radius=(0.18, 0.26), y0=0.2, height=0.6):
     """A loose flared tube with a lining, joined at the hem, open at the top; wound outwards.
 
@@ -87,9 +95,7 @@ def lined_top(n_around=48, n_rings=20, inner_radius=0.16, outer_radius=(0.18, 0.
     # One strip of rings: the outer side down, then the lining up.
     strips = [ring_strip(idx[i], idx[i + 1]) for i in range(len(idx) - 1)]
     F = np.asarray([face for strip in strips for face in strip], dtype=np.int64)
-    first = V[F[0]]  # a face of the outer side: its normal must point away from the axis
-    if np.cross(first[1] - first[0], first[2] - first[0]) @ (first.mean(axis=0) * [1.0, 0.0, 1.0]) < 0:
-        F = F[:, ::-1]
+    F = _wound_outwards(V, F)
     lining = np.zeros(len(V), dtype=bool)
     lining[n_rings * n_around:] = True
     return V, F, lining
@@ -144,9 +150,7 @@ def closed_pad(n_around=48, n_inner=12, n_outer=7, inner_radius=0.155, outer_rad
                   + [ring(inner_radius, y) for y in np.linspace(y0, y0 + height, n_inner)])
     idx = np.arange(len(V)).reshape(-1, n_around)
     F = np.asarray([f for i in range(len(idx)) for f in ring_strip(idx[i], idx[(i + 1) % len(idx)])], dtype=np.int64)
-    first = V[F[0]]  # a face of the outer layer: its normal must point away from the axis
-    if np.cross(first[1] - first[0], first[2] - first[0]) @ (first.mean(axis=0) * [1.0, 0.0, 1.0]) < 0:
-        F = F[:, ::-1]
+    F = _wound_outwards(V, F)
     inner = np.zeros(len(V), dtype=bool)
     inner[n_outer * n_around:] = True
     return V, F, inner
