@@ -110,6 +110,19 @@ def test_a_lined_top_whose_lining_lies_nearer_the_body_keeps_its_winding():
     assert result.matched[~lining].any() and not result.matched[~lining & (V[:, 1] < 0.4)].any()
 
 
+def test_a_lined_top_wound_inside_out_is_turned():
+    # Inside out its lining, nearest the body, faces away from it like any outer side; its
+    # outer side, beyond D, faces the body: the piece is doubtful, the lining is found
+    # from the other side and does not vote, and the top turns.
+    Vb, Fb, Wb = tube_body()
+    V, F, lining = lined_top()
+    outwards = transfer_weights(Vb, Fb, Wb, V, F)
+    inside_out = transfer_weights(Vb, Fb, Wb, V, F[:, ::-1])
+    assert (outwards.flipped_pieces, inside_out.flipped_pieces) == (0, 1)
+    assert np.array_equal(inside_out.inner_layer, outwards.inner_layer)
+    assert np.abs(inside_out.weights - outwards.weights).max() < 1e-9
+
+
 def test_without_inner_layers_left_out_the_vote_turns_the_lined_top(monkeypatch):
     Vb, Fb, Wb = tube_body()
     V, F, _ = lined_top()

@@ -106,11 +106,13 @@ def inward_pieces(V, F, N, labels, count, m, body, max_distance):
     away = np.bincount(labels[near], weights=np.maximum(-cos[near], 0.0), minlength=count)
     vote = facing - away
     # Doubtful: a piece that votes inwards, or outwards by less than its points facing
-    # away from the body vote against it. The latter may be a piece with thickness wound
-    # inside out, both layers near the body: its inner layer then faces away and votes
-    # for it. (With the outer layer far off, as on a lined top, nothing tells it from an
-    # ordinary piece but a ray from every point: left alone.)
-    doubtful = facing < 2.0 * away
+    # away from the body vote against it, or whose points just beyond D mostly face the
+    # body. The last two may be a piece with thickness wound inside out: its inner layer
+    # faces away from the body and votes for it, while its outer layer faces the body
+    # (near it, as on a knee pad, or beyond D, as on a lined top).
+    beyond = ~m["within_distance"] & (m["sq_dist"] <= (layers.LAYER_REACH * max_distance) ** 2) & (labels >= 0)
+    beyond_vote = np.bincount(labels[beyond], weights=cos[beyond], minlength=count)
+    doubtful = (facing < 2.0 * away) | (beyond_vote < 0)
     if not doubtful.any():  # the usual garment: no rays cast, no volume measured
         return vote < 0
     near_doubtful = near & doubtful[np.maximum(labels, 0)]
