@@ -73,6 +73,21 @@ def _wound_outwards(V, F):
     return F
 
 
+def _outwards_and_inside_out(V, F):
+    """Transfers of a garment wound outwards and inside out, which must agree; both results.
+
+    Only the inside-out one turns a piece; both find the same inner layers and give the
+    same weights.
+    """
+    Vb, Fb, Wb = tube_body()
+    outwards = transfer_weights(Vb, Fb, Wb, V, F)
+    inside_out = transfer_weights(Vb, Fb, Wb, V, F[:, ::-1])
+    assert (outwards.flipped_pieces, inside_out.flipped_pieces) == (0, 1)
+    assert np.array_equal(inside_out.inner_layer, outwards.inner_layer)
+    assert np.abs(inside_out.weights - outwards.weights).max() < 1e-9
+    return outwards, inside_out
+
+
 def lined_top(n_around=48, n_rings=20, inner_radius=0.16, outer_radius=(0.18, 0.26), y0=0.2, height=0.6):
     """A loose flared tube with a lining, joined at the hem, open at the top; wound outwards.
 
@@ -114,13 +129,9 @@ def test_a_lined_top_wound_inside_out_is_turned():
     # Inside out its lining, nearest the body, faces away from it like any outer side; its
     # outer side, beyond D, faces the body: the piece is doubtful, the lining is found
     # from the other side and does not vote, and the top turns.
-    Vb, Fb, Wb = tube_body()
     V, F, lining = lined_top()
-    outwards = transfer_weights(Vb, Fb, Wb, V, F)
-    inside_out = transfer_weights(Vb, Fb, Wb, V, F[:, ::-1])
-    assert (outwards.flipped_pieces, inside_out.flipped_pieces) == (0, 1)
-    assert np.array_equal(inside_out.inner_layer, outwards.inner_layer)
-    assert np.abs(inside_out.weights - outwards.weights).max() < 1e-9
+    outwards, _ = _outwards_and_inside_out(V, F)
+    assert outwards.inner_layer[lining].mean() > 0.8
 
 
 def test_without_inner_layers_left_out_the_vote_turns_the_lined_top(monkeypatch):
@@ -134,14 +145,9 @@ def test_without_inner_layers_left_out_the_vote_turns_the_lined_top(monkeypatch)
 def test_a_garment_wound_inside_out_gets_the_weights_it_gets_wound_outwards():
     # The turned piece's faces turn with its normals: its hem facing is still found as
     # an inner layer, whose test casts rays at faces by the way they face.
-    Vb, Fb, Wb = tube_body()
     V, F, facing = hemmed_tube()
-    outwards = transfer_weights(Vb, Fb, Wb, V, F)
-    inside_out = transfer_weights(Vb, Fb, Wb, V, F[:, ::-1])
-    assert (outwards.flipped_pieces, inside_out.flipped_pieces) == (0, 1)
+    outwards, _ = _outwards_and_inside_out(V, F)
     assert outwards.inner_layer[facing].any()
-    assert np.array_equal(inside_out.inner_layer, outwards.inner_layer)
-    assert np.abs(inside_out.weights - outwards.weights).max() < 1e-9
 
 
 def closed_pad(n_around=48, n_inner=12, n_outer=7, inner_radius=0.155, outer_radius=0.175, y0=0.4, height=0.2):
@@ -172,15 +178,10 @@ def closed_pad(n_around=48, n_inner=12, n_outer=7, inner_radius=0.155, outer_rad
 def test_a_pad_of_two_layers_wound_inside_out_is_turned():
     # Inside out, its inner layer faces away from the body and outvotes the outer layer;
     # the inner layer is found from the other side and does not vote, so the pad turns.
-    Vb, Fb, Wb = tube_body()
     V, F, inner = closed_pad()
     assert volumes(V, F)[0] > 0
-    outwards = transfer_weights(Vb, Fb, Wb, V, F)
-    inside_out = transfer_weights(Vb, Fb, Wb, V, F[:, ::-1])
-    assert (outwards.flipped_pieces, inside_out.flipped_pieces) == (0, 1)
+    outwards, _ = _outwards_and_inside_out(V, F)
     assert outwards.inner_layer[inner].mean() > 0.8
-    assert np.array_equal(inside_out.inner_layer, outwards.inner_layer)
-    assert np.abs(inside_out.weights - outwards.weights).max() < 1e-9
 
 
 def _brute_distinct(F):
