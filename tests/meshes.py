@@ -79,6 +79,12 @@ def sphere(centre, radius, n_lat=12, n_lon=24):
     return V, np.asarray(F, dtype=np.int64)
 
 
+def ring(radius, y, n_around):
+    """(n_around, 3) points on a circle of ``radius`` round the Y axis at height ``y``."""
+    theta = np.linspace(0, 2 * np.pi, n_around, endpoint=False)
+    return np.stack([radius * np.cos(theta), np.full_like(theta, y), radius * np.sin(theta)], 1)
+
+
 def hemmed_tube(n_around=48, n_outer=30, n_facing=8, radius=0.16, facing_radius=0.153, y0=0.1, height=0.7):
     """A tube (outer layer) whose hem folds inwards into a facing that climbs up inside it.
 
@@ -88,11 +94,9 @@ def hemmed_tube(n_around=48, n_outer=30, n_facing=8, radius=0.16, facing_radius=
     F : (m,3) int array, consistently wound, outer normals outwards
     facing : (n,) bool array, the inner layer (facing the body)
     """
-    theta = np.linspace(0, 2 * np.pi, n_around, endpoint=False)
-    ring = lambda r, y: np.stack([r * np.cos(theta), np.full_like(theta, y), r * np.sin(theta)], 1)  # noqa: E731
     outer_y = np.linspace(y0, y0 + height, n_outer)
     facing_y = np.linspace(y0, y0 + 0.2 * height / 0.7, n_facing)
-    V = np.vstack([ring(radius, y) for y in outer_y] + [ring(facing_radius, y) for y in facing_y])
+    V = np.vstack([ring(radius, y, n_around) for y in outer_y] + [ring(facing_radius, y, n_around) for y in facing_y])
     rings = np.arange(len(V)).reshape(-1, n_around)
     F = []
     for i in range(n_outer - 1):  # outer layer: outward winding as grid_tube's

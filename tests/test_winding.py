@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from meshes import body_and_garment, hemmed_tube, ring_strip, sphere, tube_body
+from meshes import body_and_garment, hemmed_tube, ring, ring_strip, sphere, tube_body
 from usd_skin_transfer import transfer_weights
 from usd_skin_transfer.core import cleanup, layers, winding
 
@@ -101,11 +101,9 @@ def lined_top(n_around=48, n_rings=20, inner_radius=0.16, outer_radius=(0.18, 0.
     F : (m,3) int array
     lining : (n,) bool array
     """
-    theta = np.linspace(0, 2 * np.pi, n_around, endpoint=False)
     ys = np.linspace(y0 + height, y0, n_rings)
-    rings = [np.stack([r * np.cos(theta), np.full_like(theta, y), r * np.sin(theta)], 1)
-             for r, y in list(zip(np.linspace(*outer_radius, n_rings), ys)) + [(inner_radius, y) for y in ys[::-1]]]
-    V = np.vstack(rings)
+    V = np.vstack([ring(r, y, n_around)
+                   for r, y in list(zip(np.linspace(*outer_radius, n_rings), ys)) + [(inner_radius, y) for y in ys[::-1]]])
     idx = np.arange(len(V)).reshape(-1, n_around)
     # One strip of rings: the outer side down, then the lining up.
     strips = [ring_strip(idx[i], idx[i + 1]) for i in range(len(idx) - 1)]
@@ -163,10 +161,8 @@ def closed_pad(n_around=48, n_inner=12, n_outer=7, inner_radius=0.155, outer_rad
     F : (m,3) int array
     inner : (n,) bool array
     """
-    theta = np.linspace(0, 2 * np.pi, n_around, endpoint=False)
-    ring = lambda r, y: np.stack([r * np.cos(theta), np.full_like(theta, y), r * np.sin(theta)], 1)  # noqa: E731
-    V = np.vstack([ring(outer_radius, y) for y in np.linspace(y0 + height, y0, n_outer)]
-                  + [ring(inner_radius, y) for y in np.linspace(y0, y0 + height, n_inner)])
+    V = np.vstack([ring(outer_radius, y, n_around) for y in np.linspace(y0 + height, y0, n_outer)]
+                  + [ring(inner_radius, y, n_around) for y in np.linspace(y0, y0 + height, n_inner)])
     idx = np.arange(len(V)).reshape(-1, n_around)
     F = np.asarray([f for i in range(len(idx)) for f in ring_strip(idx[i], idx[(i + 1) % len(idx)])], dtype=np.int64)
     F = _wound_outwards(V, F)
