@@ -2,7 +2,8 @@
 
 Denser meshes of the same surface (:func:`subdivided`), cloth seen from both sides
 (:func:`double_sided`), garments exported inside out (:func:`inside_out`), a looser
-fit (:func:`inflated`) and a flared one (:func:`flared`). The authors' weights still fit every point, so the same bar applies.
+fit (:func:`inflated`) and a flared one (:func:`flared`). The authors' weights still fit
+every point, so the same bar applies.
 """
 
 import dataclasses

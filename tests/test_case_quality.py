@@ -68,12 +68,17 @@ def test_the_layered_dress_follows_the_body_and_beats_its_authors_there(rows):
     assert ours["stretch_p999"] < author["stretch_p999"]
 
 
-def test_the_looser_fit_probe_can_move_only_the_named_garments():
+def _sample_and_probes():
+    """The bundled sample character as a benchmark case, and the probes module."""
     with _benchmarks_importable():
         import _cases
         import _probes
-    case = _cases.load_stage(_cases.SAMPLE_STAGE, name="sample_character")
-    looser = _probes.inflated(case, 0.5, only=["Collar"])
+    return _cases.load_stage(_cases.SAMPLE_STAGE, name="sample_character"), _probes
+
+
+def test_the_looser_fit_probe_can_move_only_the_named_garments():
+    case, probes = _sample_and_probes()
+    looser = probes.inflated(case, 0.5, only=["Collar"])
     moved = {g.path: not np.array_equal(g.points, h.points) for g, h in zip(case.garments, looser.garments)}
     assert moved == {g.path: g.path.endswith("/Collar") for g in case.garments}
     collar, = [(g, h) for g, h in zip(case.garments, looser.garments) if g.path.endswith("/Collar")]
@@ -83,11 +88,8 @@ def test_the_looser_fit_probe_can_move_only_the_named_garments():
 
 
 def test_the_flared_fit_probe_moves_each_garment_more_the_lower_its_points():
-    with _benchmarks_importable():
-        import _cases
-        import _probes
-    case = _cases.load_stage(_cases.SAMPLE_STAGE, name="sample_character")
-    flared = _probes.flared(case, 2.0)
+    case, probes = _sample_and_probes()
+    flared = probes.flared(case, 2.0)
     up = "XYZ".index(case.skeleton.up_axis)
     for before, after in zip(case.garments, flared.garments):
         step = np.linalg.norm(after.points - before.points, axis=1)
@@ -95,15 +97,12 @@ def test_the_flared_fit_probe_moves_each_garment_more_the_lower_its_points():
         height = before.points[:, up]
         share = (height.max() - height) / np.ptp(height)
         assert np.allclose(step, 2.0 * D * share), before.path
-    assert _probes.flared(case, 0.0) is case
+    assert probes.flared(case, 0.0) is case
 
 
 def test_the_inside_out_probe_winds_every_face_the_other_way():
-    with _benchmarks_importable():
-        import _cases
-        import _probes
-    case = _cases.load_stage(_cases.SAMPLE_STAGE, name="sample_character")
-    for before, after in zip(case.garments, _probes.inside_out(case).garments):
+    case, probes = _sample_and_probes()
+    for before, after in zip(case.garments, probes.inside_out(case).garments):
         assert np.array_equal(after.points, before.points)
         assert np.array_equal(after.faces, before.faces[:, ::-1])
 

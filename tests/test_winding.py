@@ -102,8 +102,8 @@ def lined_top(n_around=48, n_rings=20, inner_radius=0.16, outer_radius=(0.18, 0.
     lining : (n,) bool array
     """
     ys = np.linspace(y0 + height, y0, n_rings)
-    V = np.vstack([ring(r, y, n_around)
-                   for r, y in list(zip(np.linspace(*outer_radius, n_rings), ys)) + [(inner_radius, y) for y in ys[::-1]]])
+    radii_and_heights = list(zip(np.linspace(*outer_radius, n_rings), ys)) + [(inner_radius, y) for y in ys[::-1]]
+    V = np.vstack([ring(r, y, n_around) for r, y in radii_and_heights])
     idx = np.arange(len(V)).reshape(-1, n_around)
     # One strip of rings: the outer side down, then the lining up.
     strips = [ring_strip(idx[i], idx[i + 1]) for i in range(len(idx) - 1)]
