@@ -204,6 +204,7 @@ def test_every_transfer_setting_has_a_flag_and_a_bad_value_is_a_usage_error(caps
     from usd_skin_transfer import TransferSettings
     from usd_skin_transfer.cli import _SETTING_FLAGS
 
-    assert sorted(field for _, field, _ in _SETTING_FLAGS) == sorted(f.name for f in dataclasses.fields(TransferSettings))
+    flagged = sorted(field for _, field, _ in _SETTING_FLAGS)
+    assert flagged == sorted(f.name for f in dataclasses.fields(TransferSettings))
     assert main(["stage.usda", "--pull-reach", "0.5"]) == 2
     assert "pull_reach" in capsys.readouterr().err
