@@ -10,7 +10,7 @@ import usdbuild
 
 from meshes import body_weights, grid_tube, hemmed_tube, sphere, tube_body
 from usd_skin_transfer import TransferSettings, transfer_stage, transfer_weights
-from usd_skin_transfer.core import layers
+from usd_skin_transfer.core import layers, rays
 from usd_skin_transfer.core.matching import BodySurface
 
 
@@ -76,8 +76,8 @@ def test_a_limb_behind_a_sleeve_is_not_an_outer_layer(with_arm):
     torso_side = np.flatnonzero((Vs[:, 0] < 0.17) & (Vs[:, 1] > 0.05) & (Vs[:, 1] < 0.95))
     assert torso_side.size >= 20
     # The sleeve's far side lies 9 cm behind its torso side: within reach 0.1 in both cases.
-    behind, _ = layers.outer_layer_behind(layers.RayTarget(Vs, Fs), N, torso_side, 0.1,
-                                       layers.RayTarget(body.V, body.F, body.igl_tree()))
+    behind, _ = layers.outer_layer_behind(rays.RayTarget(Vs, Fs), N, torso_side, 0.1,
+                                       rays.RayTarget(body.V, body.F, body.igl_tree()))
     assert not behind.any() if with_arm else behind.all()
 
 
@@ -199,7 +199,7 @@ def ray_queries(seed, n):
 
 def test_first_hits_agree_with_a_brute_force_ray_cast():
     V, F = grid_tube(20, 12, 0.3, 1.0)
-    target = layers.RayTarget(V, F)
+    target = rays.RayTarget(V, F)
     origins, directions = ray_queries(7, 300)
     for max_t in (0.15, 10.0):
         face, t = target.first_hits(origins, directions, max_t)
@@ -210,7 +210,7 @@ def test_first_hits_agree_with_a_brute_force_ray_cast():
         assert np.all(face[~hit] == -1)
     empty = target.first_hits(np.zeros((0, 3)), np.zeros((0, 3)), 1.0)
     assert empty[0].size == 0 and empty[1].size == 0
-    assert layers.RayTarget(V, F[:0]).first_hits(origins, directions, 1.0)[0].max() == -1
+    assert rays.RayTarget(V, F[:0]).first_hits(origins, directions, 1.0)[0].max() == -1
 
 
 def test_faces_near_keeps_every_face_a_short_ray_can_reach():
@@ -218,13 +218,13 @@ def test_faces_near_keeps_every_face_a_short_ray_can_reach():
     rng = np.random.default_rng(5)
     points = rng.choice(len(V), 25, replace=False)
     radius = 0.08
-    kept = layers.faces_near(V, F, points, radius)
+    kept = rays.faces_near(V, F, points, radius)
     assert 0 < kept.size < len(F)
     directions = rng.normal(size=(len(points) * 40, 3))
     directions /= np.linalg.norm(directions, axis=1, keepdims=True)
     origins = np.repeat(V[points], 40, axis=0)
-    whole, t = layers.RayTarget(V, F).first_hits(origins, directions, radius)
-    part, t_part = layers.RayTarget(V, F[kept]).first_hits(origins, directions, radius)
+    whole, t = rays.RayTarget(V, F).first_hits(origins, directions, radius)
+    part, t_part = rays.RayTarget(V, F[kept]).first_hits(origins, directions, radius)
     assert np.array_equal(np.isfinite(t), np.isfinite(t_part))
     assert np.array_equal(whole[whole >= 0], kept[part[part >= 0]])
     # Every face with a corner within the radius of a point is kept.

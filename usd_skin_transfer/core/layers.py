@@ -24,10 +24,9 @@ on the body and must follow it. Such a point is matched anyway when
 Measured on the evaluation cases in docs/quality.md.
 """
 
-import igl
 import numpy as np
 
-from . import neighbourhood
+from . import neighbourhood, rays
 from .matching import face_normals
 from ..settings import TOLERANCES
 
@@ -37,87 +36,6 @@ LAYER_REACH = 2.0
 SAME_BODY_SHARE = 0.5
 #: Share of a point's mesh neighbours that must be matched for it to be kept.
 NEIGHBOUR_SUPPORT = 0.5
-# Grids for the face culling stay below this many cells (more: no culling).
-_MAX_CELLS = 2e7
-
-
-class RayTarget:
-    """A mesh to cast rays at, with libigl's AABB over it.
-
-    libigl's tree both builds and casts faster than the compiled tree of
-    :mod:`.closest_loops` (2M triangles: 1.8 against 3.2 s to build, 0.17
-    against 0.32 s for 100k rays), so rays use it at every size.
-
-    Parameters
-    ----------
-    V : (n,3) float array
-    F : (m,3) int array
-    tree : igl.AABB, optional
-        Already built on (V, F).
-    """
-
-    def __init__(self, V, F, tree=None):
-        self.V = np.ascontiguousarray(V, dtype=np.float64)
-        self.F = np.ascontiguousarray(F, dtype=np.int64).reshape(-1, 3)
-        if tree is None and len(self.F):
-            tree = igl.AABB()
-            tree.init(self.V, self.F)
-        self._tree = tree
-
-    def first_hits(self, origins, directions, max_t):
-        """First face each ray hits within ``max_t``.
-
-        Parameters
-        ----------
-        origins, directions : (q,3) float arrays
-            Directions need not be unit; ``t`` is in their units.
-        max_t : float
-
-        Returns
-        -------
-        face : (q,) int64 array, -1 where nothing is hit
-        t : (q,) float64 array, inf where nothing is hit
-        """
-        O = np.ascontiguousarray(origins, dtype=np.float64).reshape(-1, 3)
-        Dir = np.ascontiguousarray(directions, dtype=np.float64).reshape(-1, 3)
-        if len(O) == 0 or len(self.F) == 0:
-            return np.full(len(O), -1, dtype=np.int64), np.full(len(O), np.inf)
-        face, t, _ = self._tree.intersect_ray_first(self.V, self.F, O, Dir, float(max_t))
-        face = np.asarray(face, dtype=np.int64)
-        return face, np.where(face >= 0, np.asarray(t, dtype=np.float64), np.inf)
-
-
-def faces_near(V, F, points, radius):
-    """Triangles that a segment of length ``radius`` from one of ``points`` could meet.
-
-    A coarse grid test, so it may keep more but never fewer: the tree over a
-    garment is built only where rays are cast (2M triangles: 1.8 s for all).
-
-    Parameters
-    ----------
-    V : (n,3) float array
-    F : (m,3) int array
-    points : (q,) int array
-    radius : float
-
-    Returns
-    -------
-    (k,) int64 array of face ids, sorted
-    """
-    A, B, C = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
-    # On each axis a triangle lies within its longest edge's extent of its first corner.
-    extent = max(np.abs(A - B).max(initial=0.0), np.abs(B - C).max(initial=0.0), np.abs(C - A).max(initial=0.0))
-    cell = float(radius) + extent
-    origin = V.min(axis=0)
-    shape = np.floor((V.max(axis=0) - origin) / cell) + 3 if cell > 0 else None
-    if shape is None or not np.all(np.isfinite(shape)) or np.prod(shape) > _MAX_CELLS:
-        return np.arange(len(F))
-    cell_of = tuple((np.floor((V - origin) / cell).astype(np.int64) + 1).T)  # a margin of one cell
-    marked = np.zeros(shape.astype(np.int64), dtype=bool)
-    marked[tuple(axis[points] for axis in cell_of)] = True
-    for axis in range(3):  # a reachable corner lies within one cell of a point's, on every axis
-        marked = marked | np.roll(marked, 1, axis) | np.roll(marked, -1, axis)
-    return np.flatnonzero(marked[cell_of][F[:, 0]])
 
 
 def outer_layer_behind(garment, N, points, reach, body):
@@ -145,20 +63,11 @@ def outer_layer_behind(garment, N, points, reach, body):
     origins = garment.V[points] + (TOLERANCES.ray_offset * reach) * behind
     layered, missed, t = _layer_behind(garment, body, origins, behind, reach)
     if missed.any():  # a ray exactly through a mesh edge can slip between its faces: tilt it once
-        tilted = _tilted(behind[missed])
+        tilted = rays.tilted(behind[missed])
         layered[missed], _, t_tilted = _layer_behind(garment, body, origins[missed], tilted, reach)
         behind[missed], t[missed] = tilted, t_tilted
     outer = origins + np.where(np.isfinite(t), t, 0.0)[:, None] * behind
     return layered, outer
-
-
-def _tilted(directions):
-    """Directions turned by about 1e-3 rad, off any mesh-aligned edge a ray ran along."""
-    axis = np.eye(3)[np.argmin(np.abs(directions), axis=1)]
-    side = np.cross(directions, axis)
-    side /= np.linalg.norm(side, axis=1, keepdims=True)
-    turned = directions + 1e-3 * side
-    return turned / np.linalg.norm(turned, axis=1, keepdims=True)
 
 
 def _layer_behind(garment, body, origins, directions, reach):
@@ -241,8 +150,8 @@ def layered_points(V, F, N, points, body, max_distance):
     outer : (q,3) float array, as :func:`outer_layer_behind`'s
     """
     reach = LAYER_REACH * max_distance
-    garment = RayTarget(V, F[faces_near(V, F, points, reach)])
-    return outer_layer_behind(garment, N, points, reach, RayTarget(body.V, body.F, body.igl_tree()))
+    garment = rays.RayTarget(V, F[rays.faces_near(V, F, points, reach)])
+    return outer_layer_behind(garment, N, points, reach, rays.RayTarget(body.V, body.F, body.igl_tree()))
 
 
 def inner_layer_points(V, F, N, m, body, max_distance, max_angle, contact_distance):
