@@ -88,6 +88,30 @@ def test_sleeve_around_an_arm_gets_no_inner_layer():
     assert not result.inner_layer.any()       # ... but has the arm behind it
 
 
+@pytest.mark.parametrize("with_arm", [True, False])
+def test_a_sleeve_facing_the_torso_has_another_part_behind_it_only_round_an_arm(with_arm):
+    Vb, Fb, Wb, Vs, Fs = sleeve_beside_torso(with_arm)
+    body = BodySurface(Vb, Fb, Wb)
+    torso_side = np.flatnonzero((Vs[:, 0] < 0.17) & (Vs[:, 1] > 0.05) & (Vs[:, 1] < 0.95))
+    N = igl.per_vertex_normals(Vs, Fs)
+    behind = layers.another_part_behind(Vs, N, torso_side, body, 0.05)
+    assert behind.all() if with_arm else not behind.any()
+    assert layers.another_part_behind(Vs, N, np.zeros(0, dtype=np.int64), body, 0.05).size == 0
+
+
+def test_a_sleeve_facing_the_torso_is_not_pulled_to_it():
+    Vb, Fb, _, Vs, Fs = sleeve_beside_torso(with_arm=True)
+    torso = np.arange(len(Vb)) < 48 * 40  # the torso tube comes first
+    # The arm shares the torso's joint, so a pull toward the torso could reach the sleeve.
+    Wb = np.where(torso[:, None], [1.0, 0.0], [0.3, 0.7])
+    result = transfer_weights(Vb, Fb, Wb, Vs, Fs)
+    torso_side = np.flatnonzero((Vs[:, 0] < 0.17) & (Vs[:, 1] > 0.05) & (Vs[:, 1] < 0.95))
+    assert result.rejected_angle[torso_side].all() and not result.matched[torso_side].any()
+    W = result.weights.toarray() if sp.issparse(result.weights) else np.asarray(result.weights)
+    # The arm's weights all round the sleeve (pulled, its torso side took 0.318 of the torso's joint).
+    assert np.abs(W - [0.3, 0.7]).max() < 5e-3
+
+
 def pad_between_legs():
     """Two leg tubes, one joint each, and a thin closed pad squeezed between them.
 

@@ -2,7 +2,10 @@
 
 Points in contact with the body (within ``contact_width`` × D) are left unsmoothed
 and pulled hardest toward their closest-point weights; the pull fades to nothing at
-D, and beyond D it reaches only points whose normals agree with the body's.
+D, and beyond D it reaches only points whose normals agree with the body's. Within
+D, a point facing away from the body with another part of it behind (a sleeve's
+underside facing the torso, the arm behind it) is not pulled either: the solve
+drops it (:func:`.layers.another_part_behind`).
 """
 
 import numpy as np

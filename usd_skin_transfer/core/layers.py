@@ -85,6 +85,40 @@ def _layer_behind(garment, body, origins, directions, reach):
     return outer & ~(entered & (body_t < t)), ~hit, t
 
 
+def another_part_behind(V, N, points, body, max_distance):
+    """Which of ``points`` have a part of the body behind them: a ray along the negative normal enters it.
+
+    A point that faces away from the body part nearest it and has another part
+    behind it wraps that other part: a sleeve's underside lies near the torso and
+    faces it, with the arm behind. Pulled toward the torso's weights, such a point
+    tears the sleeve from the arm when the arm moves, as closest point does.
+
+    Parameters
+    ----------
+    V : (n,3) float array
+    N : (n,3) float array
+        Unit vertex normals.
+    points : (q,) int array
+    body : BodySurface
+    max_distance : float
+        D; the rays start ``ray_offset`` × D off the points.
+
+    Returns
+    -------
+    (q,) bool array
+    """
+    if len(points) == 0:  # the usual fitted garment: no tree built
+        return np.zeros(0, dtype=bool)
+    directions = -N[points]
+    origins = V[points] + (TOLERANCES.ray_offset * max_distance) * directions
+    target = rays.RayTarget(body.V, body.F, body.igl_tree())
+    face, _ = target.first_hits(origins, directions, np.inf)
+    struck = face >= 0
+    entered = np.zeros(len(points), dtype=bool)
+    entered[struck] = np.einsum("ij,ij->i", face_normals(body.V, body.F[face[struck]]), directions[struck]) < 0
+    return entered
+
+
 def over_same_body(body, inner_weights, outer_points):
     """Whether the body beneath each outer-layer point is the body beneath its inner layer.
 

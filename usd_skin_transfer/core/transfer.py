@@ -67,6 +67,7 @@ class _Solve:
         self.timings["closest_point"] = time.perf_counter() - started
         started = time.perf_counter()
         self.inner_layer = self._inner_layers(body, normals, mask)
+        self.wraps_another_part = self._wrapping(body, normals)
         self.timings["inner_layers"] = time.perf_counter() - started
         self.masked = mask & self.m["matched"]
         self.known = self.m["matched"] & ~mask
@@ -104,6 +105,15 @@ class _Solve:
             self.m["matched"] = self.m["matched"] | inner
         return inner
 
+    def _wrapping(self, body, normals):
+        """(n,) bool: unmatched points within D facing away from the body, with another part behind them."""
+        wrapping = np.zeros(len(self.V), dtype=bool)
+        if self.settings.closest_prior > 0:  # only the pull asks
+            m = self.m
+            points = np.flatnonzero(~m["matched"] & m["within_distance"] & (m["cos"] < 0))
+            wrapping[points] = layers.another_part_behind(self.V, normals, points, body, self.D)
+        return wrapping
+
     def smoothing_strength(self):
         """(n,) blend factor of a sweep: none in contact, ramping in from ``contact_width`` × D to D."""
         ramp = contact.smoothing_ramp(self.m["sq_dist"], self.D, self.settings.contact_width)
@@ -121,6 +131,8 @@ class _Solve:
                                     self.settings.pull_reach)
         strength = mu * self.Q.mass / (self.D * self.D) * share
         strength[self.mask] = 0.0  # points the artist forced to be inpainted are never pulled to a copy
+        # A sleeve's underside faces the torso with the arm behind it: pulled to the torso, it tears from the arm.
+        strength[self.wraps_another_part] = 0.0
         return strength, self.m["weights"]
 
     def pieces(self):
