@@ -139,3 +139,28 @@ def flared(case, amount, only=None):
         height = g.points[:, up]
         return float(amount) * (height.max() - height) / max(float(np.ptp(height)), 1e-300)
     return _moved_off_the_body(case, amount_of, only)
+
+
+def add_arguments(parser):
+    """The probes' flags on an ``argparse`` parser (each off by default)."""
+    parser.add_argument("--subdivide", type=int, default=0, metavar="N",
+                        help="split every garment triangle into four N times first (a denser mesh of the same surface)")
+    parser.add_argument("--inflate", type=float, default=0.0, metavar="K",
+                        help="move every garment K × its D off the body first (a looser fit)")
+    parser.add_argument("--inflate-only", nargs="+", metavar="NAME",
+                        help="with --inflate, move only the garments whose path contains a NAME (e.g. Footwear Feet)")
+    parser.add_argument("--flare", type=float, default=0.0, metavar="K",
+                        help="flare every garment first: K × its D off the body at its bottom, none at its top")
+    parser.add_argument("--inside-out", action="store_true",
+                        help="wind every garment face the other way first (an export that flips the winding)")
+    parser.add_argument("--double-sided", action="store_true",
+                        help="give every garment face a twin wound the other way (cloth seen from both sides)")
+
+
+def probed(case, args):
+    """The case as the probes of ``args`` change it (each is off unless asked for)."""
+    case = subdivided(case, getattr(args, "subdivide", 0))
+    case = inflated(case, getattr(args, "inflate", 0.0), getattr(args, "inflate_only", None))
+    case = flared(case, getattr(args, "flare", 0.0))
+    case = inside_out(case) if getattr(args, "inside_out", False) else case
+    return double_sided(case) if getattr(args, "double_sided", False) else case

@@ -48,9 +48,10 @@ sys.path[:0] = [str(Path(__file__).resolve().parent), str(Path(__file__).resolve
 
 import numpy as np  # noqa: E402
 
+import _ablation  # noqa: E402
 import _cases  # noqa: E402
 import _probes  # noqa: E402
-from usd_skin_transfer import TransferSettings, transfer_weights  # noqa: E402
+from usd_skin_transfer import transfer_weights  # noqa: E402
 from usd_skin_transfer.core import BodySurface  # noqa: E402
 from usd_skin_transfer.quality import baselines, evaluation as ev  # noqa: E402
 from usd_skin_transfer.quality.body_axes import body_frame  # noqa: E402
@@ -219,42 +220,9 @@ def _picture(directory, case, garment, weights, status, poses, axes):
                      weights["closest"], weights["ours"], poses, axes)
 
 
-def parse_settings(assignments):
-    """``TransferSettings`` from ``field=value`` strings (values typed like the defaults)."""
-    changes = {}
-    for text in assignments or ():
-        field, _, value = text.partition("=")
-        default = getattr(TransferSettings(), field)
-        changes[field] = (value.lower() in ("1", "true", "yes")) if isinstance(default, bool) else type(default)(value)
-    return TransferSettings(**changes)
-
-
-def patch_constant(text):
-    """Set ``module.NAME`` (or a field of a frozen dataclass, ``module.NAME.field``) of the core."""
-    import dataclasses
-    import importlib
-
-    target, _, value = text.partition("=")
-    module_name, name, *field = target.split(".")
-    module = importlib.import_module(f"usd_skin_transfer.core.{module_name}")
-    if field:
-        setattr(module, name, dataclasses.replace(getattr(module, name), **{field[0]: float(value)}))
-    else:
-        setattr(module, name, type(getattr(module, name))(value))
-
-
-def _probed(case, args):
-    """The case as the probes of ``args`` change it (each is off unless asked for)."""
-    case = _probes.subdivided(case, getattr(args, "subdivide", 0))
-    case = _probes.inflated(case, getattr(args, "inflate", 0.0), getattr(args, "inflate_only", None))
-    case = _probes.flared(case, getattr(args, "flare", 0.0))
-    case = _probes.inside_out(case) if getattr(args, "inside_out", False) else case
-    return _probes.double_sided(case) if getattr(args, "double_sided", False) else case
-
-
 def run(args):
     """Score every garment of every selected case; returns the list of row dicts."""
-    settings = parse_settings(getattr(args, "set", None))
+    settings = _ablation.parse_settings(getattr(args, "set", None))
     rows = []
     header = f"{'case':<24} {'garment':<28} {'n':>6}  {'method':<8}" + "".join(
         f"{h:>8}" for h in ("p99", "p99.9", "follow", "error", "err.rel"))
@@ -262,7 +230,7 @@ def run(args):
     for case in _cases.iter_cases():
         if (args.case and case.name not in args.case) or (getattr(args, "half", None) not in (None, half_of(case.name))):
             continue
-        case = _probed(case, args)
+        case = _probes.probed(case, args)
         sk = case.skeleton
         poses = test_poses(sk.joints, sk.parents, sk.bind, sk.up_axis)
         frame = body_frame(sk.bind[:, 3, :3], find_roles(sk.joints, sk.parents), sk.up_axis)
@@ -297,31 +265,10 @@ def main(argv=None):
     parser.add_argument("--pictures", type=Path, help="write one PNG per garment into this folder")
     parser.add_argument("--case", nargs="*", help="only these case names")
     parser.add_argument("--half", choices=sorted(HALVES), help="only the cases of this half")
-    parser.add_argument("--set", action="append", metavar="FIELD=VALUE",
-                        help="a TransferSettings field for ours (repeatable)")
-    parser.add_argument("--subdivide", type=int, default=0, metavar="N",
-                        help="split every garment triangle into four N times first (a denser mesh of the same surface)")
-    parser.add_argument("--inflate", type=float, default=0.0, metavar="K",
-                        help="move every garment K × its D off the body first (a looser fit)")
-    parser.add_argument("--inflate-only", nargs="+", metavar="NAME",
-                        help="with --inflate, move only the garments whose path contains a NAME (e.g. Footwear Feet)")
-    parser.add_argument("--flare", type=float, default=0.0, metavar="K",
-                        help="flare every garment first: K × its D off the body at its bottom, none at its top")
-    parser.add_argument("--inside-out", action="store_true",
-                        help="wind every garment face the other way first (an export that flips the winding)")
-    parser.add_argument("--double-sided", action="store_true",
-                        help="give every garment face a twin wound the other way (cloth seen from both sides)")
-    parser.add_argument("--laplacian", choices=("ours", "robust-laplacian"), default="ours",
-                        help="the Laplacian our transfer uses (robust-laplacian: the PyPI package)")
-    parser.add_argument("--patch", action="append", metavar="MODULE.NAME=VALUE",
-                        help="ablations only: set a constant of a usd_skin_transfer.core module, e.g. "
-                             "islands.TOLERANCES.detached_gap=inf")
+    _probes.add_arguments(parser)
+    _ablation.add_arguments(parser)
     args = parser.parse_args(argv)
-    for text in args.patch or ():
-        patch_constant(text)
-    if args.laplacian == "robust-laplacian":
-        from _robust_laplacian import use_robust_laplacian
-        use_robust_laplacian()
+    _ablation.apply_patches(args)
     logging.basicConfig(level=logging.WARNING)
     t0 = time.perf_counter()
     rows = run(args)
