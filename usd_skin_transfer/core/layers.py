@@ -21,6 +21,9 @@ on the body and must follow it. Such a point is matched anyway when
 * at least half of its mesh neighbours are matched with it: a lone point that
   copies the body amid inpainted ones makes a spike in the weights.
 
+The same rays say which points facing away from the body wrap another part of it
+(:func:`another_part_behind`): the pull leaves those alone.
+
 Measured on the evaluation cases in docs/quality.md.
 """
 
@@ -77,11 +80,8 @@ def _layer_behind(garment, body, origins, directions, reach):
     outer = np.zeros(len(origins), dtype=bool)
     outer[hit] = np.einsum("ij,ij->i", face_normals(garment.V, garment.F[face[hit]]), directions[hit]) > 0
     body_face, body_t = body.first_hits(origins, directions, reach)
-    struck = body_face >= 0
-    entered = np.zeros(len(origins), dtype=bool)
     # Leaving the body is fine (the point sits inside it); entering it means a limb lies behind.
-    entered[struck] = np.einsum("ij,ij->i", face_normals(body.V, body.F[body_face[struck]]),
-                                directions[struck]) < 0
+    entered = rays.entering(body, body_face, directions)
     return outer & ~(entered & (body_t < t)), ~hit, t
 
 
@@ -113,10 +113,7 @@ def another_part_behind(V, N, points, body, max_distance):
     origins = V[points] + (TOLERANCES.ray_offset * max_distance) * directions
     target = rays.RayTarget(body.V, body.F, body.igl_tree())
     face, _ = target.first_hits(origins, directions, np.inf)
-    struck = face >= 0
-    entered = np.zeros(len(points), dtype=bool)
-    entered[struck] = np.einsum("ij,ij->i", face_normals(body.V, body.F[face[struck]]), directions[struck]) < 0
-    return entered
+    return rays.entering(target, face, directions)
 
 
 def over_same_body(body, inner_weights, outer_points):

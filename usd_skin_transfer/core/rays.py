@@ -7,6 +7,8 @@ in between (:mod:`.layers`).
 import igl
 import numpy as np
 
+from .matching import face_normals
+
 # Grids for the face culling stay below this many cells (more: no culling).
 _MAX_CELLS = 2e7
 
@@ -57,6 +59,26 @@ class RayTarget:
         return face, np.where(face >= 0, np.asarray(t, dtype=np.float64), np.inf)
 
 
+def entering(target, face, directions):
+    """Whether each ray meets its face from the front: enters the mesh there if it is closed.
+
+    Parameters
+    ----------
+    target : RayTarget
+    face : (q,) int array
+        The face each ray hit (:meth:`RayTarget.first_hits`), -1 where none.
+    directions : (q,3) float array
+
+    Returns
+    -------
+    (q,) bool array, False where nothing was hit
+    """
+    struck = face >= 0
+    entered = np.zeros(len(face), dtype=bool)
+    entered[struck] = np.einsum("ij,ij->i", face_normals(target.V, target.F[face[struck]]), directions[struck]) < 0
+    return entered
+
+
 def faces_near(V, F, points, radius):
     """Triangles that a segment of length ``radius`` from one of ``points`` could meet.
 
@@ -99,4 +121,4 @@ def tilted(directions):
     return turned / np.linalg.norm(turned, axis=1, keepdims=True)
 
 
-__all__ = ["RayTarget", "faces_near", "tilted"]
+__all__ = ["RayTarget", "entering", "faces_near", "tilted"]
