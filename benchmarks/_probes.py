@@ -2,7 +2,7 @@
 
 Denser meshes of the same surface (:func:`subdivided`), cloth seen from both sides
 (:func:`double_sided`), garments exported inside out (:func:`inside_out`), a looser
-fit (:func:`inflated`) and a flared one (:func:`flared`). The authors' weights still fit
+fit (:func:`inflated`) and a flared one (:func:`flared`, at the bottom or the top). The authors' weights still fit
 every point, so the same bar applies.
 """
 
@@ -123,13 +123,15 @@ def inflated(case, amount, only=None):
     return _moved_off_the_body(case, lambda g: np.full(len(g.points), float(amount)), only)
 
 
-def flared(case, amount, only=None):
+def flared(case, amount, only=None, upwards=False):
     """The case with every garment flared: ``amount`` × its D off the body at its bottom.
 
     A point moves ``amount`` × D × t off the body (as :func:`inflated` moves it), t
     going from 0 at the garment's top to 1 at its bottom along the skeleton's up axis:
     the waist of a pair of trousers stays where it is and the hem stands off the legs,
-    like flared trousers or a loose shirt hanging from the shoulders.
+    like flared trousers or a loose shirt hanging from the shoulders. ``upwards``
+    flares the top instead (t from 0 at the bottom): a tall boot whose shaft stands
+    off the calf, its sole where it was.
     """
     if amount == 0:
         return case
@@ -137,7 +139,8 @@ def flared(case, amount, only=None):
 
     def amount_of(g):
         height = g.points[:, up]
-        return float(amount) * (height.max() - height) / max(float(np.ptp(height)), 1e-300)
+        rise = (height - height.min()) if upwards else (height.max() - height)
+        return float(amount) * rise / max(float(np.ptp(height)), 1e-300)
     return _moved_off_the_body(case, amount_of, only)
 
 
@@ -148,9 +151,13 @@ def add_arguments(parser):
     parser.add_argument("--inflate", type=float, default=0.0, metavar="K",
                         help="move every garment K × its D off the body first (a looser fit)")
     parser.add_argument("--inflate-only", nargs="+", metavar="NAME",
-                        help="with --inflate, move only the garments whose path contains a NAME (e.g. Footwear Feet)")
+                        help="with --inflate, --flare or --flare-up, move only the garments whose path contains "
+                             "a NAME (e.g. Footwear Feet)")
     parser.add_argument("--flare", type=float, default=0.0, metavar="K",
                         help="flare every garment first: K × its D off the body at its bottom, none at its top")
+    parser.add_argument("--flare-up", type=float, default=0.0, metavar="K",
+                        help="flare every garment's top instead: K × its D off the body there, none at its bottom "
+                             "(a tall boot's shaft)")
     parser.add_argument("--inside-out", action="store_true",
                         help="wind every garment face the other way first (an export that flips the winding)")
     parser.add_argument("--double-sided", action="store_true",
@@ -161,6 +168,8 @@ def probed(case, args):
     """The case as the probes of ``args`` change it (each is off unless asked for)."""
     case = subdivided(case, getattr(args, "subdivide", 0))
     case = inflated(case, getattr(args, "inflate", 0.0), getattr(args, "inflate_only", None))
-    case = flared(case, getattr(args, "flare", 0.0))
+    only = getattr(args, "inflate_only", None)
+    case = flared(case, getattr(args, "flare", 0.0), only)
+    case = flared(case, getattr(args, "flare_up", 0.0), only, upwards=True)
     case = inside_out(case) if getattr(args, "inside_out", False) else case
     return double_sided(case) if getattr(args, "double_sided", False) else case

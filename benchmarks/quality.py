@@ -31,7 +31,8 @@ Usage::
     python benchmarks/quality.py [--json out.json] [--pictures DIR] [--case NAME ...]
                                  [--half A|B] [--set field=value ...]
                                  [--laplacian ours|robust-laplacian] [--subdivide N] [--inflate K]
-                                 [--inflate-only NAME ...] [--flare K] [--inside-out] [--double-sided]
+                                 [--inflate-only NAME ...] [--flare K] [--flare-up K] [--inside-out]
+                                 [--double-sided]
 """
 
 import argparse

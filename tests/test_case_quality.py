@@ -87,17 +87,20 @@ def test_the_looser_fit_probe_can_move_only_the_named_garments():
     assert np.allclose(step[step > 0], 0.5 * D)
 
 
-def test_the_flared_fit_probe_moves_each_garment_more_the_lower_its_points():
+@pytest.mark.parametrize("upwards", [False, True])
+def test_the_flared_fit_probe_moves_each_garment_more_the_farther_its_points_from_its_fixed_end(upwards):
     case, probes = _sample_and_probes()
-    flared = probes.flared(case, 2.0)
+    flared = probes.flared(case, 2.0, upwards=upwards)
     up = "XYZ".index(case.skeleton.up_axis)
     for before, after in zip(case.garments, flared.garments):
         step = np.linalg.norm(after.points - before.points, axis=1)
         D = 0.05 * np.linalg.norm(np.ptp(before.points, axis=0))
         height = before.points[:, up]
-        share = (height.max() - height) / np.ptp(height)
+        share = ((height - height.min()) if upwards else (height.max() - height)) / np.ptp(height)
         assert np.allclose(step, 2.0 * D * share), before.path
     assert probes.flared(case, 0.0) is case
+    only = probes.flared(case, 2.0, only=["Collar"], upwards=upwards)
+    assert [g is h for g, h in zip(case.garments, only.garments)] == ["Collar" not in g.path for g in case.garments]
 
 
 def test_the_inside_out_probe_winds_every_face_the_other_way():
