@@ -1,7 +1,8 @@
 """Rays cast at a mesh: the first face each meets, and which faces a short ray could meet.
 
-Inner layers look for the garment's outer layer behind a point, and for a limb
-in between (:mod:`.layers`).
+Inner layers look for the garment's outer layer behind a point and for a limb in
+between; the pull looks for another part of the body behind a point that faces away
+from it (:mod:`.layers`).
 """
 
 import igl
