@@ -110,7 +110,7 @@ def anchor_unmatched_pieces(state):
 
     Parameters
     ----------
-    state : transfer._Solve
+    state : solve.Solve
         The garment's solve: ``labels`` (n,) piece ids, ``known`` (n,) bool, ``mask``
         (n,) bool, ``m`` (the match dict), ``V`` (n,3), ``D``, ``W`` (n,J) csr,
         ``settings``, and the methods ``pieces()``, ``anchor(...)`` and ``solve(...)``.

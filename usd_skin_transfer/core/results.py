@@ -23,7 +23,9 @@ class IslandReport:
 class TransferResult:
     """Weights for every garment point and why each got them.
 
-    All per-point arrays have shape (n,) and refer to the input points.
+    All per-point arrays have shape (n,) and refer to the input points. A point on
+    the back shell of a double-sided garment (:mod:`.shells`) is in none of
+    ``matched``, ``inpainted`` and ``fallback``: it has its front's weights.
     ``weights_csr`` is (n,J) sparse; :attr:`weights` is its dense copy.
     """
 
@@ -37,6 +39,7 @@ class TransferResult:
     inner_layer: np.ndarray
     masked: np.ndarray
     unreferenced: np.ndarray
+    back_shell: np.ndarray
     islands: tuple
     flipped_pieces: int
     max_influences: int

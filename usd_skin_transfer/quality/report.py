@@ -40,6 +40,9 @@ class GarmentReport:
     inner_layer : int
         Matched points that face the body as a garment's inner layer (counted in
         ``matched``, not in ``rejected_angle``).
+    back_shell : int
+        Points of a double-sided garment's back shell, which took its front's weights
+        (counted in none of ``matched``, ``inpainted`` and ``fallback``).
     islands : list of dict
         One dict per connected piece (index, n_vertices, n_matched, policy).
     influences : int
@@ -81,6 +84,7 @@ class GarmentReport:
     rejected_angle: int = 0
     masked: int = 0
     inner_layer: int = 0
+    back_shell: int = 0
     islands: list = dataclasses.field(default_factory=list)
     influences: int = 0
     timings: dict = dataclasses.field(default_factory=dict)
@@ -122,7 +126,7 @@ class GarmentReport:
                    fallback=count(transfer.fallback),
                    rejected_distance=count(transfer.rejected_distance),
                    rejected_angle=count(transfer.rejected_angle), masked=count(transfer.masked),
-                   inner_layer=count(transfer.inner_layer),
+                   inner_layer=count(transfer.inner_layer), back_shell=count(transfer.back_shell),
                    islands=[_island(i) for i in transfer.islands],
                    influences=int(transfer.max_influences), timings=timings,
                    settings=dataclasses.asdict(settings), sources=dict(sources))
@@ -202,8 +206,9 @@ def summary_line(garment):
         seconds = garment.timings.get("total", sum(garment.timings.values()))
         layered = f" ({garment.inner_layer} as inner layers)" if garment.inner_layer else ""
         why = f" ({garment.reason})" if garment.reason else ""
+        back = f", {garment.back_shell} on back shells" if garment.back_shell else ""
         return (f"{head}: {garment.points} points, {garment.matched} matched{layered}, "
-                f"{garment.inpainted} inpainted, {garment.fallback} fallback, "
+                f"{garment.inpainted} inpainted, {garment.fallback} fallback{back}, "
                 f"K={garment.influences}, {seconds:.2f}s{why}")
     return f"{head}: {garment.reason}" if garment.reason else head
 

@@ -1,0 +1,132 @@
+"""Back shells of double-sided garments: a piece a hair's breadth behind another, facing the other way."""
+
+import numpy as np
+import pytest
+
+from meshes import body_and_garment, grid_tube
+from usd_skin_transfer import transfer_weights
+from usd_skin_transfer.core import cleanup, shells
+from usd_skin_transfer.core.matching import vertex_normals
+
+
+def _with_back(V, F, offset, faces=None):
+    """``(V, F)`` and a copy of ``F[faces]`` wound the other way on points ``offset`` behind them."""
+    faces = np.arange(len(F)) if faces is None else faces
+    used = np.unique(F[faces])
+    N = vertex_normals(V, F)
+    remap = np.full(len(V), -1)
+    remap[used] = len(V) + np.arange(used.size)
+    return np.vstack([V, V[used] - offset * N[used]]), np.vstack([F, remap[F[faces]][:, ::-1]])
+
+
+def _D(V):
+    return 0.05 * float(np.linalg.norm(np.ptp(V, axis=0)))
+
+
+@pytest.mark.parametrize("offset", [0.01, 0.05])
+def test_a_back_shell_moves_with_its_front(offset):
+    Vb, Fb, Wb, Vg, Fg = body_and_garment()
+    one_side = transfer_weights(Vb, Fb, Wb, Vg, Fg)
+    V2, F2 = _with_back(Vg, Fg, offset * _D(Vg))
+    both = transfer_weights(Vb, Fb, Wb, V2, F2)
+    n = len(Vg)
+    assert both.back_shell[n:].all() and not both.back_shell[:n].any()
+    # The front as if alone, but for D: the back's points tilt the principal axes D is measured in.
+    assert np.abs(both.weights[:n] - one_side.weights).max() < 1e-4
+    assert np.abs(both.weights[n:] - both.weights[:n]).max() < 1e-9  # the back: its front twin's
+    assert not (both.matched | both.inpainted | both.fallback | both.unreferenced)[n:].any()
+    assert both.matched[:n].sum() == one_side.matched.sum() > 0
+
+
+def test_a_back_panel_on_part_of_a_garment_moves_with_it():
+    Vb, Fb, Wb, Vg, Fg = body_and_garment()
+    panel = np.flatnonzero(Vg[Fg].mean(axis=1)[:, 0] > 0.1)  # the faces on one side
+    V2, F2 = _with_back(Vg, Fg, 0.02 * _D(Vg), panel)
+    both = transfer_weights(Vb, Fb, Wb, V2, F2)
+    n = len(Vg)
+    assert both.back_shell[n:].all()
+    twin = np.unique(Fg[panel])
+    assert np.abs(both.weights[n:] - both.weights[twin]).max() < 1e-9
+
+
+@pytest.mark.parametrize("layer", ["facing the same way", "beside it", "farther than the gap"])
+def test_other_pieces_are_not_back_shells(layer):
+    Vb, Fb, Wb, Vg, Fg = body_and_garment()
+    D = _D(Vg)
+    if layer == "facing the same way":  # a second layer over the first, wound like it
+        V2, F2 = _with_back(Vg, Fg, -0.05 * D)
+        F2[len(Fg):] = F2[len(Fg):, ::-1]
+    elif layer == "beside it":
+        V2, F2 = np.vstack([Vg, Vg + [3 * D, 0, 0]]), np.vstack([Fg, Fg[:, ::-1] + len(Vg)])
+    else:
+        V2, F2 = _with_back(Vg, Fg, 2 * shells.SHELL_GAP * D)
+    assert not transfer_weights(Vb, Fb, Wb, V2, F2).back_shell.any()
+
+
+def _brute_front_points(V, N, labels, count, D):
+    """front_points without the box test or the trees: every kept piece, every pair of points."""
+    front = np.full(len(V), -1)
+    sizes = np.bincount(labels[labels >= 0], minlength=count)
+    kept = []
+    for p in sorted(range(count), key=lambda c: (-sizes[c], c)):
+        P = np.flatnonzero(labels == p)
+        for q in kept:
+            Q = np.flatnonzero(labels == q)
+            dist = np.linalg.norm(V[P][:, None] - V[Q][None], axis=2)
+            twin = Q[np.argmin(dist, axis=1)]
+            on = (dist.min(axis=1) <= shells.SHELL_GAP * D) & (np.einsum("ij,ij->i", N[P], N[twin]) < 0)
+            if on.sum() >= shells.SHELL_COVER * P.size:
+                front[P] = twin
+                break
+        else:
+            kept.append(p)
+    return front
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_front_points_agree_with_a_brute_force_search(seed):
+    rng = np.random.default_rng(seed)
+    parts = []
+    for _ in range(6):  # small tubes, some with a back shell, some with a partial one, some alone
+        V, F = grid_tube(8, 5, rng.uniform(0.05, 0.2), rng.uniform(0.2, 0.5))
+        V = V + rng.uniform(-0.5, 0.5, size=3)
+        kind = rng.integers(3)
+        if kind:
+            faces = None if kind == 1 else np.arange(len(F) // 2)
+            V, F = _with_back(V, F, rng.uniform(0.0, 0.01), faces)
+        parts.append((V, F))
+    offsets = np.cumsum([0] + [len(v) for v, _ in parts])
+    V = np.vstack([v for v, _ in parts])
+    F = np.vstack([f + o for (_, f), o in zip(parts, offsets)])
+    N = vertex_normals(V, F)
+    labels, count = cleanup.vertex_components(F, len(V))
+    D = _D(V)
+    got = shells.front_points(V, N, labels, count, D)
+    assert (got >= 0).any()
+    assert np.array_equal(got, _brute_front_points(V, N, labels, count, D))
+
+
+def test_a_stage_report_counts_the_back_shell_and_its_binding_verifies(tmp_path):
+    from pxr import Usd
+
+    import usdbuild
+    from usd_skin_transfer import transfer_stage
+    from usd_skin_transfer.quality.report import summary_line
+
+    path = tmp_path / "char.usda"
+    c = usdbuild.make_character(str(path), garments=())
+    P, counts, indices = usdbuild.garment_geometry()
+    P = np.asarray(P, dtype=float)
+    radial = P * [1, 0, 1] / np.linalg.norm(P * [1, 0, 1], axis=1, keepdims=True)
+    back = P - 0.002 * radial  # 2 mm inside, its quads wound the other way
+    quads = np.asarray(indices).reshape(-1, 4)
+    stage = Usd.Stage.Open(str(path))
+    usdbuild.add_garment(stage, "/Char/Garments/Cape", np.vstack([P, back]), np.concatenate([counts, counts]),
+                         np.concatenate([quads.ravel(), (quads[:, ::-1] + len(P)).ravel()]), skeleton=c.skeleton)
+    stage.GetRootLayer().Save()
+    del stage
+    cape, = transfer_stage(path, tmp_path / "out.usda").garments
+    assert cape.status == "bound" and cape.back_shell == len(P)
+    assert cape.matched + cape.inpainted + cape.fallback + cape.back_shell == cape.points
+    assert cape.verification == []  # UsdSkel's own skinning and UsdValidation on the written binding
+    assert f"{len(P)} on back shells" in summary_line(cape)

@@ -1,0 +1,111 @@
+"""Back shells: cloth modelled to render from both sides, its back a separate piece.
+
+Real-time assets often give a garment a second copy of its surface, wound the
+other way, on points of its own and a hair's breadth behind the first (the
+back faces). Solved as a piece of its own it gets weights of its own: its normals
+face the body where the front's face away, it matches elsewhere, and the front's
+inner-layer rays meet it. Posed, the two surfaces then part and poke through each
+other. A piece that lies on another piece, facing the other way, is that piece's
+back shell: it is left out of the solve and each of its points takes the final
+weights of the front's nearest point, so the two move as one.
+
+Coincident shells (the same points) are welded before this; this is the case of a
+shell offset from its front.
+"""
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+#: How far a back shell may lie from its front, in D.
+SHELL_GAP = 0.1
+#: Share of a piece's points that must lie within the gap of the front, facing the other way.
+SHELL_COVER = 0.9
+# Points of a piece that look for the pieces near it.
+_SAMPLES = 8
+
+
+def front_points(V, N, labels, count, max_distance):
+    """For every point of a back shell, its front's nearest point.
+
+    Pieces are taken largest first (index order among equals); a piece whose points
+    lie, at least ``SHELL_COVER`` of them, within ``SHELL_GAP`` × D of one piece
+    already kept, with normals facing the other way, is that piece's back shell. The
+    pieces compared are those near a few points of each (a back shell lies on its
+    front everywhere), so a garment of thousands of hair cards costs one tree.
+
+    Parameters
+    ----------
+    V : (n,3) float array
+    N : (n,3) float array
+        Unit vertex normals of the consistently wound faces.
+    labels : (n,) int array
+        Piece of every vertex (:func:`.cleanup.vertex_components`), -1 for a point in no face.
+    count : int
+    max_distance : float
+        D.
+
+    Returns
+    -------
+    (n,) int64 array: the front point of each back-shell point, -1 elsewhere
+    """
+    front = np.full(len(V), -1, dtype=np.int64)
+    if count < 2:  # the usual garment: one piece, nothing to compare
+        return front
+    gap = SHELL_GAP * max_distance
+    sizes = np.bincount(labels[labels >= 0], minlength=count)
+    members = np.split(np.argsort(labels, kind="stable")[np.count_nonzero(labels < 0):], np.cumsum(sizes)[:-1])
+    candidates = _neighbouring_pieces(V, labels, members, gap)
+    rank = np.empty(count, dtype=np.int64)
+    rank[np.lexsort((np.arange(count), -sizes))] = np.arange(count)
+    kept, trees = np.zeros(count, dtype=bool), {}
+    for p in np.argsort(rank):
+        fronts = [q for q in candidates[p] if kept[q] and rank[q] < rank[p]]
+        twin = _lying_on(V, N, members[p], sorted(fronts, key=rank.__getitem__), members, trees, gap) if fronts else None
+        if twin is None:
+            kept[p] = True
+        else:
+            front[members[p]] = twin
+    return front
+
+
+def _neighbouring_pieces(V, labels, members, gap):
+    """For every piece, the other pieces with a point within ``gap`` of one of its sample points.
+
+    A back shell lies on its front at nearly every point, so a few points spread over
+    it find the front; one tree over all points serves every piece.
+    """
+    sizes = np.array([m.size for m in members])
+    k = np.minimum(sizes, _SAMPLES)
+    owner = np.repeat(np.arange(len(members)), k)
+    step = np.arange(k.sum()) - np.repeat(np.cumsum(k) - k, k)  # 0..k-1 within each piece
+    order = np.concatenate(members)
+    at = np.repeat(np.cumsum(sizes) - sizes, k) + step * (np.repeat(sizes, k) - 1) // np.maximum(np.repeat(k, k) - 1, 1)
+    found = cKDTree(V).query_ball_point(V[order[at]], gap)
+    hits = np.fromiter((len(f) for f in found), dtype=np.int64, count=len(found))
+    pairs = np.unique(np.repeat(owner, hits) * len(members) + labels[np.fromiter(
+        (i for f in found for i in f), dtype=np.int64, count=int(hits.sum()))])
+    p, q = pairs // len(members), pairs % len(members)
+    keep = (q != p)
+    near = [[] for _ in members]
+    for a, b in zip(p[keep].tolist(), q[keep].tolist()):
+        near[a].append(b)
+    return near
+
+
+def _lying_on(V, N, points, fronts, members, trees, gap):
+    """The front's nearest point to each of ``points``, for the first of ``fronts`` they lie on; or None."""
+    for q in fronts:
+        if q not in trees:
+            trees[q] = cKDTree(V[members[q]])
+        dist, nearest = trees[q].query(V[points], distance_upper_bound=gap)
+        near = np.isfinite(dist)
+        twin = members[q][np.minimum(nearest, len(members[q]) - 1)]
+        facing_away = near & (np.einsum("ij,ij->i", N[points], N[twin]) < 0)
+        if np.count_nonzero(facing_away) >= SHELL_COVER * len(points):
+            if not near.all():  # a rim beyond the gap still takes its nearest front point
+                twin[~near] = members[q][trees[q].query(V[points[~near]])[1]]
+            return twin
+    return None
+
+
+__all__ = ["SHELL_COVER", "SHELL_GAP", "front_points"]
