@@ -1,9 +1,10 @@
 """Probes for the benchmarks: each returns a case changed the way characters nobody tuned for differ.
 
 Denser meshes of the same surface (:func:`subdivided`), cloth seen from both sides
-(:func:`double_sided`), garments exported inside out (:func:`inside_out`), a looser
-fit (:func:`inflated`) and a flared one (:func:`flared`, at the bottom or the top). The authors' weights still fit
-every point, so the same bar applies.
+(:func:`double_sided`, :func:`back_shelled`), garments exported inside out
+(:func:`inside_out`), a looser fit (:func:`inflated`) and a flared one (:func:`flared`,
+at the bottom or the top). The authors' weights still fit every point, so the same bar
+applies.
 """
 
 import dataclasses
@@ -65,6 +66,27 @@ def double_sided(case):
     """
     garments = [Mesh(g.path, g.points, np.vstack([g.faces, g.faces[:, ::-1]])) for g in case.garments]
     return dataclasses.replace(case, garments=garments)
+
+
+def back_shelled(case, amount):
+    """The case with every garment given a back shell ``amount`` × its D behind it.
+
+    The back shell is the surface again, wound the other way, on points of its own,
+    each moved ``amount`` × D (5 % of the garment's diagonal) against its normal:
+    cloth modelled to render from both sides with its back a separate piece. The
+    authors' weights of each point are those of its twin.
+    """
+    if amount == 0:
+        return case
+    garments, truth = [], {}
+    for g in case.garments:
+        D = 0.05 * float(np.linalg.norm(np.ptp(g.points, axis=0)))
+        back = g.points - (float(amount) * D) * _vertex_normals(g.points, g.faces)
+        garments.append(Mesh(g.path, np.vstack([g.points, back]),
+                             np.vstack([g.faces, g.faces[:, ::-1] + len(g.points)])))
+        if g.path in case.truth:
+            truth[g.path] = np.vstack([case.truth[g.path], case.truth[g.path]])
+    return dataclasses.replace(case, garments=garments, truth=truth)
 
 
 def inside_out(case):
@@ -160,6 +182,9 @@ def add_arguments(parser):
                              "(a tall boot's shaft)")
     parser.add_argument("--inside-out", action="store_true",
                         help="wind every garment face the other way first (an export that flips the winding)")
+    parser.add_argument("--back-shell", type=float, default=0.0, metavar="K",
+                        help="give every garment a back shell K × its D behind it, on points of its own "
+                             "(cloth seen from both sides, its back a separate piece)")
     parser.add_argument("--double-sided", action="store_true",
                         help="give every garment face a twin wound the other way (cloth seen from both sides)")
 
@@ -172,4 +197,5 @@ def probed(case, args):
     case = flared(case, getattr(args, "flare", 0.0), only)
     case = flared(case, getattr(args, "flare_up", 0.0), only, upwards=True)
     case = inside_out(case) if getattr(args, "inside_out", False) else case
+    case = back_shelled(case, getattr(args, "back_shell", 0.0))
     return double_sided(case) if getattr(args, "double_sided", False) else case

@@ -32,7 +32,7 @@ Usage::
                                  [--half A|B] [--set field=value ...]
                                  [--laplacian ours|robust-laplacian] [--subdivide N] [--inflate K]
                                  [--inflate-only NAME ...] [--flare K] [--flare-up K] [--inside-out]
-                                 [--double-sided]
+                                 [--back-shell K] [--double-sided]
 """
 
 import argparse
