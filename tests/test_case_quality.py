@@ -110,6 +110,21 @@ def test_the_inside_out_probe_winds_every_face_the_other_way():
         assert np.array_equal(after.faces, before.faces[:, ::-1])
 
 
+def test_the_back_shell_probe_gives_every_garment_its_surface_again_behind_it_wound_the_other_way():
+    case, probes = _sample_and_probes()
+    case.truth = {g.path: np.full((len(g.points), 2), 0.5) for g in case.garments}
+    shelled = probes.back_shelled(case, 0.5)
+    for before, after in zip(case.garments, shelled.garments):
+        n = len(before.points)
+        assert np.array_equal(after.points[:n], before.points)
+        step = np.linalg.norm(after.points[n:] - before.points, axis=1)
+        D = 0.05 * np.linalg.norm(np.ptp(before.points, axis=0))
+        assert np.allclose(step[step > 0], 0.5 * D)
+        assert np.array_equal(after.faces, np.vstack([before.faces, before.faces[:, ::-1] + n]))
+        assert shelled.truth[before.path].shape == (2 * n, 2)
+    assert probes.back_shelled(case, 0.0) is case
+
+
 def test_shoes_standing_half_a_D_off_the_feet_clear_the_bar(shared_cases):
     # Change 11 of issue 13: the pull reaches them beyond D. Before it the dress heels and
     # the sweater's boots missed on error against closest point.
