@@ -1,7 +1,9 @@
 """The array front door: :func:`transfer_weights` and its :class:`TransferResult`.
 
-Stages: clean-up (weld, orient) → closest-point match → inner layers → anchors for
-unmatched pieces → inpainting → smoothing → influence limiting → back to the original points.
+Stages: clean-up (weld, orient, one side of double-sided shells) → closest-point match →
+inner layers → anchors for unmatched pieces → inpainting → smoothing → influence limiting →
+back shells take their fronts' weights → back to the original points. The state of one
+garment's solve is :class:`.solve.Solve`.
 """
 
 import logging
