@@ -239,6 +239,23 @@ def vertex_components(F, n):
     return labels, count
 
 
+def piece_members(labels):
+    """Vertex ids of every piece, grouped in one sort, ascending within each.
+
+    Parameters
+    ----------
+    labels : (n,) int array
+        Dense piece ids 0..count-1 (:func:`vertex_components`), -1 for a point in no piece.
+
+    Returns
+    -------
+    list of (k,) int arrays, one per piece in id order
+    """
+    order = np.argsort(labels, kind="stable")
+    order = order[labels[order] >= 0]
+    return np.split(order, np.flatnonzero(np.diff(labels[order])) + 1) if order.size else []
+
+
 def _dense_ranks(labels, selected):
     """Rank of each selected label among the distinct selected labels; -1 elsewhere.
 

@@ -20,7 +20,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
 
-from . import cholesky, laplacian
+from . import cholesky, cleanup, laplacian
 
 log = logging.getLogger(__name__)
 
@@ -92,9 +92,8 @@ def inpainting_operator(V, F, dirichlet_weight):
 
 def _region_positions(Q_uu):
     """Components of the (u,u) graph as ascending positions, small ones batched."""
-    count, labels = csgraph.connected_components(Q_uu, directed=False)
-    order = np.argsort(labels, kind="stable")
-    groups = np.split(order, np.flatnonzero(np.diff(labels[order])) + 1)
+    _, labels = csgraph.connected_components(Q_uu, directed=False)
+    groups = cleanup.piece_members(labels)
     big = [g for g in groups if g.size >= _BATCH_REGION_SIZE]
     small = [g for g in groups if g.size < _BATCH_REGION_SIZE]
     if small:

@@ -16,6 +16,8 @@ shell offset from its front.
 import numpy as np
 from scipy.spatial import cKDTree
 
+from . import cleanup
+
 #: How far a back shell may lie from its front, in D.
 SHELL_GAP = 0.1
 #: Share of a piece's points that must lie within the gap of the front, facing the other way.
@@ -52,9 +54,9 @@ def front_points(V, N, labels, count, max_distance):
     if count < 2:  # the usual garment: one piece, nothing to compare
         return front
     gap = SHELL_GAP * max_distance
-    sizes = np.bincount(labels[labels >= 0], minlength=count)
-    members = np.split(np.argsort(labels, kind="stable")[np.count_nonzero(labels < 0):], np.cumsum(sizes)[:-1])
-    candidates = _neighbouring_pieces(V, labels, members, gap)
+    members = cleanup.piece_members(labels)
+    sizes = np.array([m.size for m in members])
+    candidates = _neighbouring_pieces(V, labels, members, sizes, gap)
     rank = np.empty(count, dtype=np.int64)
     rank[np.lexsort((np.arange(count), -sizes))] = np.arange(count)
     kept, trees = np.zeros(count, dtype=bool), {}
@@ -68,13 +70,12 @@ def front_points(V, N, labels, count, max_distance):
     return front
 
 
-def _neighbouring_pieces(V, labels, members, gap):
+def _neighbouring_pieces(V, labels, members, sizes, gap):
     """For every piece, the other pieces with a point within ``gap`` of one of its sample points.
 
     A back shell lies on its front at nearly every point, so a few points spread over
     it find the front; one tree over all points serves every piece.
     """
-    sizes = np.array([m.size for m in members])
     k = np.minimum(sizes, _SAMPLES)
     owner = np.repeat(np.arange(len(members)), k)
     step = np.arange(k.sum()) - np.repeat(np.cumsum(k) - k, k)  # 0..k-1 within each piece

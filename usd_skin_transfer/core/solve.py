@@ -130,10 +130,8 @@ class Solve:
         return strength, self.m["weights"]
 
     def pieces(self):
-        """Vertex ids of every piece, (count,) list of int arrays, grouped in one sort."""
-        order = np.argsort(self.labels, kind="stable")
-        order = order[self.labels[order] >= 0]
-        return np.split(order, np.flatnonzero(np.diff(self.labels[order])) + 1) if order.size else []
+        """Vertex ids of every piece, (count,) list of int arrays (:func:`.cleanup.piece_members`)."""
+        return cleanup.piece_members(self.labels)
 
     def anchor(self, anchors, weights, policy_name, piece_id, gap=0.0):
         """Fix ``anchors`` to ``weights`` ((a,J) csr); written in one go by :meth:`flush`."""
