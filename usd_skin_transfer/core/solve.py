@@ -71,7 +71,12 @@ class Solve:
         keep = ~back[F[:, 0]]
         F, self.F_oriented = F[keep], self.F_oriented[keep]
         self.F = F
-        self.labels, self.count = cleanup.vertex_components(F, len(self.V))
+        # Whole pieces leave, so the others stay as they were: renumbered, not searched again.
+        kept_piece = np.ones(self.count, dtype=bool)
+        kept_piece[self.labels[back]] = False
+        renumber = np.cumsum(kept_piece) - 1
+        self.labels = np.where(back | (self.labels < 0), -1, renumber[np.maximum(self.labels, 0)])
+        self.count = int(kept_piece.sum())
         return F, np.where(back[:, None], 0.0, normals)
 
     def _orient_pieces(self, normals, body):
