@@ -88,6 +88,15 @@ def _outwards_and_inside_out(V, F):
     return outwards, inside_out
 
 
+def _ring_band(rings, n_around, closed=False):
+    """Rings of ``(radius, y)`` joined strip by strip (the last to the first when ``closed``), wound outwards."""
+    V = np.vstack([ring(r, y, n_around) for r, y in rings])
+    idx = np.arange(len(V)).reshape(-1, n_around)
+    strips = len(idx) if closed else len(idx) - 1
+    F = np.asarray([f for i in range(strips) for f in ring_strip(idx[i], idx[(i + 1) % len(idx)])], dtype=np.int64)
+    return V, _wound_outwards(V, F)
+
+
 def lined_top(n_around=48, n_rings=20, inner_radius=0.16, outer_radius=(0.18, 0.26), y0=0.2, height=0.6):
     """A loose flared tube with a lining, joined at the hem, open at the top; wound outwards.
 
@@ -102,13 +111,9 @@ def lined_top(n_around=48, n_rings=20, inner_radius=0.16, outer_radius=(0.18, 0.
     lining : (n,) bool array
     """
     ys = np.linspace(y0 + height, y0, n_rings)
-    radii_and_heights = list(zip(np.linspace(*outer_radius, n_rings), ys)) + [(inner_radius, y) for y in ys[::-1]]
-    V = np.vstack([ring(r, y, n_around) for r, y in radii_and_heights])
-    idx = np.arange(len(V)).reshape(-1, n_around)
     # One strip of rings: the outer side down, then the lining up.
-    strips = [ring_strip(idx[i], idx[i + 1]) for i in range(len(idx) - 1)]
-    F = np.asarray([face for strip in strips for face in strip], dtype=np.int64)
-    F = _wound_outwards(V, F)
+    V, F = _ring_band(list(zip(np.linspace(*outer_radius, n_rings), ys)) + [(inner_radius, y) for y in ys[::-1]],
+                      n_around)
     lining = np.zeros(len(V), dtype=bool)
     lining[n_rings * n_around:] = True
     return V, F, lining
@@ -161,11 +166,8 @@ def closed_pad(n_around=48, n_inner=12, n_outer=7, inner_radius=0.155, outer_rad
     F : (m,3) int array
     inner : (n,) bool array
     """
-    V = np.vstack([ring(outer_radius, y, n_around) for y in np.linspace(y0 + height, y0, n_outer)]
-                  + [ring(inner_radius, y, n_around) for y in np.linspace(y0, y0 + height, n_inner)])
-    idx = np.arange(len(V)).reshape(-1, n_around)
-    F = np.asarray([f for i in range(len(idx)) for f in ring_strip(idx[i], idx[(i + 1) % len(idx)])], dtype=np.int64)
-    F = _wound_outwards(V, F)
+    V, F = _ring_band([(outer_radius, y) for y in np.linspace(y0 + height, y0, n_outer)]
+                      + [(inner_radius, y) for y in np.linspace(y0, y0 + height, n_inner)], n_around, closed=True)
     inner = np.zeros(len(V), dtype=bool)
     inner[n_outer * n_around:] = True
     return V, F, inner
