@@ -15,16 +15,9 @@ p99 / p99.9, follow and weight error in the skeleton's test poses:
 Every baseline is cut to the number of influences ours writes (top K,
 renormalised), as a DCC's influence limit would do before shipping.
 
-The bar ours must clear, per garment (issue 13; the slack makes a difference
-of a percent or two of stretch, which is invisible, no failure):
-
-* tearing:  p99.9 ≤ 1.1 × the best baseline + 0.02
-* stretch:  p99   ≤ 1.1 × the better plain method + 0.01  (closest point when both fail)
-* follow:   follow ≤ max(1.5 × closest point's, 0.005)
-* error:    error ≤ closest point's + 0.02  (when the authors' weights exist)
-
-and no garment may be refused. Cases fall in two halves: defaults are chosen on
-one and reported on the other, then the other way round (docs/quality.md).
+The bar ours must clear, per garment, is issue 13's (``_bar.py``). Cases fall in two
+halves: defaults are chosen on one and reported on the other, then the other way
+round (docs/quality.md).
 
 Usage::
 
@@ -39,7 +32,6 @@ import argparse
 import json
 import logging
 import math
-import statistics
 import sys
 import time
 from pathlib import Path
@@ -50,6 +42,7 @@ sys.path[:0] = [str(Path(__file__).resolve().parent), str(Path(__file__).resolve
 import numpy as np  # noqa: E402
 
 import _ablation  # noqa: E402
+import _bar  # noqa: E402
 import _cases  # noqa: E402
 import _probes  # noqa: E402
 from usd_skin_transfer import transfer_weights  # noqa: E402
@@ -60,47 +53,9 @@ from usd_skin_transfer.quality.poses import test_poses  # noqa: E402
 from usd_skin_transfer.quality.skeleton_roles import find_roles  # noqa: E402
 
 METHODS = ("ours", "closest", "plain", "anchored", "author")
-BASELINES = ("closest", "plain", "anchored")
 METRICS = ("stretch_p99", "stretch_p999", "follow", "error", "error_reliable")
-TEAR_SLACK, P99_SLACK = 0.02, 0.01
-#: Closest point's p99.9 above which a garment counts as one where tearing matters.
-TEARING_MATTERS = 0.05
-#: The two halves: Ready Player Me characters, and the rest (Quaternius and the sample).
-HALVES = {"A": "Ready Player Me", "B": "Quaternius + sample"}
 
 log = logging.getLogger("quality")
-
-
-def half_of(case_name):
-    """``"A"`` for the Ready Player Me cases, ``"B"`` for every other one."""
-    return "A" if case_name.startswith("rpm_") else "B"
-
-
-def _finite(x):
-    return x is not None and math.isfinite(x)
-
-
-def verdict(q):
-    """The bar for ours given per-method quality dicts; dict of check -> (ok, value, limit)."""
-    ours, closest = q["ours"], q["closest"]
-    tear_refs = [q[m]["stretch_p999"] for m in BASELINES if _finite(q[m]["stretch_p999"])]
-    plains = [q[m]["stretch_p99"] for m in ("plain", "anchored") if _finite(q[m]["stretch_p99"])]
-    p99_ref = min(plains) if plains else closest["stretch_p99"]
-    checks = {
-        "tear": (ours["stretch_p999"], 1.1 * min(tear_refs) + TEAR_SLACK if tear_refs else math.nan),
-        "p99": (ours["stretch_p99"], 1.1 * p99_ref + P99_SLACK),
-        "follow": (ours["follow"], max(1.5 * closest["follow"], 0.005) if _finite(closest["follow"])
-                   else 0.005),
-    }
-    if _finite(closest["error"]):
-        checks["error"] = (ours["error"], closest["error"] + 0.02)
-    out = {}
-    for name, (value, limit) in checks.items():
-        if name == "follow" and not _finite(value):
-            out[name] = (None, value, limit)          # no garment point near the body: n/a
-        else:
-            out[name] = (bool(_finite(value) and _finite(limit) and value <= limit), value, limit)
-    return out
 
 
 def method_weights(case, garment, settings, body_surface):
@@ -125,7 +80,7 @@ def method_weights(case, garment, settings, body_surface):
     weights["anchored"], info = baselines.anchored_plain_weights(garment.points, garment.faces,
                                                                  b.points, b.faces, b.weights)
     extra["anchored_failure"] = info["failure"]
-    for m in BASELINES:
+    for m in _bar.BASELINES:
         weights[m] = baselines.top_influences(weights[m], K)
     weights["author"] = case.truth.get(garment.path)
     return weights, extra
@@ -138,12 +93,12 @@ def garment_row(case, garment, poses, settings, body_surface):
     weights, extra = method_weights(case, garment, settings, body_surface)
     quality = {m: ev.garment_quality(garment.points, garment.faces, weights.get(m), b.points,
                                      b.faces, b.weights, poses, truth=truth) for m in METHODS}
-    row = {"case": case.name, "half": half_of(case.name), "garment": garment.path,
+    row = {"case": case.name, "half": _bar.half_of(case.name), "garment": garment.path,
            "n_points": len(garment.points),
            "methods": {m: {k: quality[m][k] for k in METRICS} for m in METHODS},
            "available": {m: weights.get(m) is not None for m in METHODS}}
     row.update({k: v for k, v in extra.items() if k != "ours_status"})
-    row["verdict"] = {k: {"ok": ok, "value": v, "limit": lim} for k, (ok, v, lim) in verdict(quality).items()}
+    row["verdict"] = {k: {"ok": ok, "value": v, "limit": lim} for k, (ok, v, lim) in _bar.verdict(quality).items()}
     if weights.get("ours") is None:
         row["verdict"]["refused"] = {"ok": False, "value": None, "limit": None}
     return row, weights, extra.get("ours_status")
@@ -175,32 +130,6 @@ def print_row(row):
     print(" " * 60 + f"  bar{refused}: " + ", ".join(parts))
 
 
-def passes(row):
-    """Whether a garment's row clears every check of the bar."""
-    return all(v["ok"] is not False for v in row["verdict"].values())
-
-
-def tear_ratio_to_author(row):
-    """Our p99.9 over the authors', where tearing matters and both exist; else None."""
-    q = row["methods"]
-    if not (_finite(q["closest"]["stretch_p999"]) and q["closest"]["stretch_p999"] > TEARING_MATTERS):
-        return None
-    ours, author = q["ours"]["stretch_p999"], q["author"]["stretch_p999"]
-    return ours / author if _finite(ours) and _finite(author) and author > 0 else None
-
-
-def summary(rows):
-    """Per half: garments clearing the bar, and the median tearing ratio to the authors."""
-    out = {}
-    for half in HALVES:
-        mine = [r for r in rows if r["half"] == half]
-        ratios = [x for x in map(tear_ratio_to_author, mine) if x is not None]
-        out[half] = {"garments": len(mine), "pass": sum(map(passes, mine)),
-                     "median_tear_ratio_to_author": statistics.median(ratios) if ratios else None,
-                     "tear_ratio_garments": len(ratios)}
-    return out
-
-
 def _json_safe(x):
     if isinstance(x, dict):
         return {k: _json_safe(v) for k, v in x.items()}
@@ -229,7 +158,8 @@ def run(args):
         f"{h:>8}" for h in ("p99", "p99.9", "follow", "error", "err.rel"))
     print(header + "\n" + "-" * len(header))
     for case in _cases.iter_cases():
-        if (args.case and case.name not in args.case) or (getattr(args, "half", None) not in (None, half_of(case.name))):
+        half = getattr(args, "half", None)
+        if (args.case and case.name not in args.case) or half not in (None, _bar.half_of(case.name)):
             continue
         case = _probes.probed(case, args)
         sk = case.skeleton
@@ -248,16 +178,19 @@ def run(args):
 
 def print_summary(rows, seconds):
     """The verdict per half and the garments below the bar."""
-    print(f"\n{sum(map(passes, rows))}/{len(rows)} garments clear the bar ({seconds:.1f} s)")
-    for half, s in summary(rows).items():
+    print(f"\n{sum(map(_bar.passes, rows))}/{len(rows)} garments clear the bar ({seconds:.1f} s)")
+    for half, s in _bar.summary(rows).items():
         if s["garments"]:
             ratio = s["median_tear_ratio_to_author"]
-            print(f"  half {half} ({HALVES[half]}): {s['pass']}/{s['garments']} clear the bar; median tearing "
-                  f"ours / authors' {_fmt(ratio, 0, 3)} over {s['tear_ratio_garments']} garments")
+            print(f"  half {half} ({_bar.HALVES[half]}): {s['pass']}/{s['garments']} clear the bar; median tearing "
+                  f"ours / authors' {_fmt(ratio, 0, 3)} over {s['tear_ratio_garments']} garments; "
+                  f"{s['lost_to_a_baseline']} below it that a baseline clears")
     for r in rows:
-        if not passes(r):
+        if not _bar.passes(r):
             failed = [k for k, v in r["verdict"].items() if v["ok"] is False]
-            print(f"  below the bar: {r['case']} {r['garment']}: {', '.join(failed)}")
+            baselines = _bar.cleared_by(r)
+            cleared = f" (cleared by {', '.join(baselines)})" if baselines else ""
+            print(f"  below the bar: {r['case']} {r['garment']}: {', '.join(failed)}{cleared}")
 
 
 def main(argv=None):
@@ -265,7 +198,7 @@ def main(argv=None):
     parser.add_argument("--json", type=Path, help="also write every number to this JSON file")
     parser.add_argument("--pictures", type=Path, help="write one PNG per garment into this folder")
     parser.add_argument("--case", nargs="*", help="only these case names")
-    parser.add_argument("--half", choices=sorted(HALVES), help="only the cases of this half")
+    parser.add_argument("--half", choices=sorted(_bar.HALVES), help="only the cases of this half")
     _probes.add_arguments(parser)
     _ablation.add_arguments(parser)
     args = parser.parse_args(argv)
@@ -275,7 +208,7 @@ def main(argv=None):
     rows = run(args)
     print_summary(rows, time.perf_counter() - t0)
     if args.json:
-        args.json.write_text(json.dumps(_json_safe({"rows": rows, "summary": summary(rows)}), indent=1))
+        args.json.write_text(json.dumps(_json_safe({"rows": rows, "summary": _bar.summary(rows)}), indent=1))
         print(f"wrote {args.json}")
     return 0
 

@@ -35,6 +35,12 @@ def _quality_module():
         return module
 
 
+def _bar_module():
+    with _benchmarks_importable():
+        import _bar
+    return _bar
+
+
 @pytest.fixture(scope="module")
 def rows(shared_cases):
     quality = _quality_module()
@@ -42,10 +48,10 @@ def rows(shared_cases):
 
 
 def _failing(rows):
-    quality, judged = rows
+    _, judged = rows
     assert len(judged) >= 33
     return {f"{r['case']} {r['garment']}": [k for k, v in r["verdict"].items() if v["ok"] is False]
-            for r in judged if not quality.passes(r)}
+            for r in judged if not _bar_module().passes(r)}
 
 
 def test_every_case_garment_clears_the_bar(rows):
@@ -133,4 +139,52 @@ def test_shoes_standing_half_a_D_off_the_feet_clear_the_bar(shared_cases):
                                             inflate_only=["Footwear", "Feet"]))
     shoes = [r for r in judged if r["garment"].endswith(("Footwear", "Feet"))]
     assert len(shoes) >= 7
-    assert [r["garment"] for r in shoes if not quality.passes(r)] == []
+    assert [r["garment"] for r in shoes if not _bar_module().passes(r)] == []
+
+
+def _figures(p99, p999, follow, error=float("nan")):
+    return {"stretch_p99": p99, "stretch_p999": p999, "follow": follow, "error": error, "error_reliable": error}
+
+
+def _row(**methods):
+    # Rows as benchmarks/quality.py builds them: a method that failed or is absent has NaN figures.
+    bar = _bar_module()
+    nan = float("nan")
+    q = {m: methods.get(m) or _figures(nan, nan, nan) for m in ("ours", *bar.BASELINES, "author")}
+    verdict = {k: {"ok": ok, "value": v, "limit": lim} for k, (ok, v, lim) in bar.verdict(q).items()}
+    return {"methods": q, "verdict": verdict}
+
+
+def test_the_bar_is_held_against_the_best_baseline_with_its_slack():
+    bar = _bar_module()
+    row = _row(ours=_figures(0.27, 0.55, 0.004), closest=_figures(0.50, 1.00, 0.002), plain=_figures(0.25, 0.50, 0.010))
+    limits = {k: round(v["limit"], 6) for k, v in row["verdict"].items()}
+    assert limits == {"tear": round(1.1 * 0.50 + 0.02, 6), "p99": round(1.1 * 0.25 + 0.01, 6), "follow": 0.005}
+    assert bar.passes(row)
+
+
+def test_a_garment_below_the_bar_names_the_baselines_that_clear_it():
+    # Ours tears; the plain method meets every limit ours is held to; closest point tears more.
+    bar = _bar_module()
+    row = _row(ours=_figures(0.27, 0.80, 0.004), closest=_figures(0.50, 1.00, 0.002), plain=_figures(0.25, 0.50, 0.004))
+    assert not bar.passes(row)
+    assert bar.cleared_by(row) == ["plain"]
+    assert bar.summary([{**row, "half": "B"}])["B"]["lost_to_a_baseline"] == 1
+
+
+def test_no_baseline_clears_a_bar_that_asks_the_impossible():
+    # Closest point tears; the rigid plain method leaves the body (follow), so its near-zero
+    # stretch sets limits nobody meets: a miss, but not one a simple method gets right.
+    bar = _bar_module()
+    row = _row(ours=_figures(0.10, 0.20, 0.002), closest=_figures(0.60, 1.30, 0.0002),
+               plain=_figures(0.005, 0.01, 0.07))
+    assert not bar.passes(row)
+    assert bar.cleared_by(row) == []
+    assert bar.summary([{**row, "half": "B"}])["B"]["lost_to_a_baseline"] == 0
+
+
+def test_follow_not_scored_for_ours_is_not_asked_of_the_baselines():
+    bar = _bar_module()
+    row = _row(ours=_figures(0.10, 0.90, float("nan")), closest=_figures(0.50, 0.70, float("nan")))
+    assert row["verdict"]["follow"]["ok"] is None
+    assert bar.cleared_by(row) == ["closest"]
