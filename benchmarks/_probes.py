@@ -171,7 +171,8 @@ def add_arguments(parser):
     parser.add_argument("--subdivide", type=int, default=0, metavar="N",
                         help="split every garment triangle into four N times first (a denser mesh of the same surface)")
     parser.add_argument("--inflate", type=float, default=0.0, metavar="K",
-                        help="move every garment K × its D off the body first (a looser fit)")
+                        help="move every garment K × its D off the body first (a looser fit; a negative K sinks it "
+                             "into the body: a fuller body, or a garment modelled partly inside it)")
     parser.add_argument("--inflate-only", nargs="+", metavar="NAME",
                         help="with --inflate, --flare or --flare-up, move only the garments whose path contains "
                              "a NAME (e.g. Footwear Feet)")

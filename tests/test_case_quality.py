@@ -93,6 +93,23 @@ def test_the_looser_fit_probe_can_move_only_the_named_garments():
     assert np.allclose(step[step > 0], 0.5 * D)
 
 
+def test_a_negative_looser_fit_sinks_the_garment_into_the_body():
+    # A fuller body, or a garment modelled partly inside it (the Quaternius cases).
+    import igl
+    case, probes = _sample_and_probes()
+    sunk = probes.inflated(case, -0.5)
+    V, F = case.body.points, case.body.faces.astype(np.int64)
+
+    def signed_distance(points):  # negative inside the body
+        inside = igl.winding_number(V, F, points) > 0.5
+        return np.sqrt(igl.point_mesh_squared_distance(points, V, F)[0]) * np.where(inside, -1.0, 1.0)
+    for before, after in zip(case.garments, sunk.garments):
+        D = 0.05 * np.linalg.norm(np.ptp(before.points, axis=0))
+        step = np.linalg.norm(after.points - before.points, axis=1)
+        assert np.allclose(step, 0.5 * D), before.path
+        assert np.median(signed_distance(after.points) - signed_distance(before.points)) < -0.25 * D, before.path
+
+
 @pytest.mark.parametrize("upwards", [False, True])
 def test_the_flared_fit_probe_moves_each_garment_more_the_farther_its_points_from_its_fixed_end(upwards):
     case, probes = _sample_and_probes()
