@@ -11,6 +11,7 @@ import dataclasses
 
 import igl
 import numpy as np
+
 from _cases import Mesh
 
 

@@ -203,7 +203,8 @@ def robust_report(results):
     print("|---|---|---|---|---|---|---|")
     for n, res in rows.items():
         t = {v: statistics.median(r["seconds"] for r in res["runs"][v]) for v in ("ours", ROBUST)}
-        lap = {v: statistics.median(r["timings"].get("laplacian", 0.0) for r in res["runs"][v]) for v in ("ours", ROBUST)}
+        lap = {v: statistics.median(r["timings"].get("laplacian", 0.0) for r in res["runs"][v])
+               for v in ("ours", ROBUST)}
         m = {v: max(r["peak_mib"] for r in res["runs"][v]) for v in ("ours", ROBUST)}
         diff = "-" if res["robust_diff"] is None else f"{res['robust_diff']:.2g}"
         print(f"| {n:,d} | {t['ours']:.2f} | {t[ROBUST]:.2f} | {t[ROBUST] / t['ours']:.2f}x "

@@ -5,8 +5,8 @@ import pytest
 from pxr import Sdf, Usd, UsdGeom, UsdSkel
 
 import usdbuild
-from usd_skin_transfer.usd import authoring, verification
 from usd_skin_transfer.errors import AuthoringError
+from usd_skin_transfer.usd import authoring, verification
 
 K = 4
 

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from meshes import body_and_garment, grid_tube
-from usd_skin_transfer.core.native import closest_loops, jit
 from usd_skin_transfer.core import matching
 from usd_skin_transfer.core.matching import BodySurface, match, vertex_normals
+from usd_skin_transfer.core.native import closest_loops, jit
 
 
 def queries(V, F, seed=0):
@@ -82,4 +82,5 @@ def test_match_through_either_tree_gives_the_same_weights(monkeypatch):
     monkeypatch.setattr(jit.THRESHOLDS, "closest_queries", 0)
     tree = match(BodySurface(Vb, Fb, Wb), Vg, normals, 0.05, 30.0, False)
     assert abs(tree["weights"] - aabb["weights"]).max() < 1e-12
-    assert np.array_equal(tree["matched"], aabb["matched"]) and np.allclose(tree["sq_dist"], aabb["sq_dist"], atol=1e-15)
+    assert np.array_equal(tree["matched"], aabb["matched"])
+    assert np.allclose(tree["sq_dist"], aabb["sq_dist"], atol=1e-15)

@@ -4,8 +4,8 @@ import pytest
 from pxr import Sdf, Usd, UsdGeom, UsdSkel
 
 import usdbuild as ub
-from usd_skin_transfer.usd.discovery import CharacterPlan, GarmentDescriptor, discover
 from usd_skin_transfer.errors import DiscoveryError
+from usd_skin_transfer.usd.discovery import CharacterPlan, GarmentDescriptor, discover
 
 
 def _only(plans):

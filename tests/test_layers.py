@@ -7,7 +7,6 @@ import scipy.sparse as sp
 from pxr import Sdf, Usd
 
 import usdbuild
-
 from meshes import body_weights, grid_tube, hemmed_tube, sphere, tube_body
 from usd_skin_transfer import TransferSettings, transfer_stage, transfer_weights
 from usd_skin_transfer.core import layers, rays

@@ -1,15 +1,16 @@
 """Tests of usd_skin_transfer.usd.meshdata: skeleton, body and garment arrays."""
 
 import dataclasses
+
 import numpy as np
 import pytest
 import scipy.sparse
 from pxr import Usd, UsdGeom, UsdSkel, Vt
 
 import usdbuild as ub
+from usd_skin_transfer.errors import BindingError, MeshError
 from usd_skin_transfer.usd import meshdata
 from usd_skin_transfer.usd.discovery import discover
-from usd_skin_transfer.errors import BindingError, MeshError
 
 
 def _load(ch):

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from usd_skin_transfer.quality.body_axes import rotation_about
-from usd_skin_transfer.quality.skeleton_roles import find_roles, leaf_key
 from usd_skin_transfer.quality.poses import test_poses as make_poses
+from usd_skin_transfer.quality.skeleton_roles import find_roles, leaf_key
 
 # A T-pose humanoid, +Y up, facing +Z (so the character's left is +X).
 # (name per style, parent index, position)

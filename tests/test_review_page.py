@@ -4,9 +4,9 @@ import os
 import shutil
 
 import pytest
+from test_batch import break_point, characters
 
 from browser import Browser, find_chromium
-from test_batch import break_point, characters
 from usd_skin_transfer.cli import main
 
 pytest.importorskip("matplotlib")
@@ -45,7 +45,8 @@ def test_review_page_loads_sorts_filters_and_shows_every_picture(tmp_path):
         assert len(browser.evaluate(_COLUMN.format(0))) == 6
         assert browser.evaluate("Array.from(document.querySelectorAll('th')).map(h => h.textContent)") \
             == ["stage", "garment", "status", "matched", "inpainted", "time (s)",
-                "tearingours / closest / plain / anchored", "stretchours / closest / plain / anchored", "picture", "reason"]
+                "tearingours / closest / plain / anchored", "stretchours / closest / plain / anchored",
+                "picture", "reason"]
 
         browser.evaluate(f"document.querySelectorAll('th')[{TIME_COLUMN}].click()")
         times = browser.evaluate(_COLUMN.format(TIME_COLUMN))

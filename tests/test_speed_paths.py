@@ -8,10 +8,10 @@ import pytest
 import scipy.sparse as sp
 
 from meshes import body_and_garment, grid_tube
-from usd_skin_transfer.core import cholesky, cleanup, influences, inpainting, laplacian, neighbourhood, smoothing
-from usd_skin_transfer.core.native import geometry_loops, influence_loops, jit, topology_loops, weight_loops
 from usd_skin_transfer import transfer_weights
+from usd_skin_transfer.core import cholesky, cleanup, influences, inpainting, laplacian, neighbourhood, smoothing
 from usd_skin_transfer.core.matching import vertex_normals
+from usd_skin_transfer.core.native import geometry_loops, influence_loops, jit, topology_loops, weight_loops
 
 
 def scrambled_faces(seed):

@@ -5,9 +5,9 @@ import pytest
 
 from meshes import body_and_garment, body_weights, grid_tube, rotation, tube_body
 from usd_skin_transfer import TOLERANCES, TransferSettings, transfer_weights
-from usd_skin_transfer.errors import InputError, SkinTransferError
 from usd_skin_transfer.core.influences import fade_small
 from usd_skin_transfer.core.matching import BodySurface
+from usd_skin_transfer.errors import InputError, SkinTransferError
 
 
 def assert_valid(result, n):

@@ -215,8 +215,8 @@ def _fail(exc, args):
 
 
 def _run_transfer(args, overrides, progress):
-    from .usd.pipeline import transfer_stage
     from .quality.report import summary_line
+    from .usd.pipeline import transfer_stage
 
     report = None
     try:

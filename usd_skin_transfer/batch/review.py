@@ -3,8 +3,8 @@
 One row per garment (a failed stage with no garment report gets one row of
 its own): stage, garment, status, matched and inpainted points, time and, with
 ``--quality``, the tearing (p99.9 of |log stretch|) and stretch (p99) of our
-weights next to the three baselines (closest point, the plain paper method, the anchored plain method), plus the garment's
-picture. Every column sorts on a click on its header; a box filters to
+weights next to the three baselines (closest point, the plain paper method, the
+anchored plain method), plus the garment's picture. Every column sorts on a click on its header; a box filters to
 failures. The page is one self-contained file (its style and script inline, no
 network): its pictures are the PNGs in each stage's folder, linked by paths
 relative to the page, so ``DIR`` can be moved or served as it is.

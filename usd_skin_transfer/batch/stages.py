@@ -21,9 +21,9 @@ there, mapped the same way. :class:`StageOptions` is what every stage is run wit
 import dataclasses
 import os
 
-from .limits import StageLimits
 from ..usd.combinations import MAX_COMBINATIONS
 from ..usd.stage_files import STAGE_EXTENSIONS, composed_files
+from .limits import StageLimits
 
 #: Extensions a directory scan picks up (packages only when named).
 SCANNED_EXTENSIONS = tuple(e for e in STAGE_EXTENSIONS if e != ".usdz")

@@ -21,8 +21,8 @@ from distributed import WorkerPlugin, get_worker
 
 from ..core.surface_cache import SURFACES
 from ..errors import SkinTransferError
-from .limits import StageLimitExceeded, limited
 from . import outcomes
+from .limits import StageLimitExceeded, limited
 
 #: Scheduler event topic: a stage over a limit, in case its worker is ended for it.
 LIMIT_TOPIC = "usd-skin-transfer-limits"
@@ -61,6 +61,7 @@ class WorkerSetup(WorkerPlugin):
         # USD, the schema, the validators and the numeric core once per process, before the
         # first stage: an import a stage's limit cut short could leave a module half made.
         import usd_skin_transfer.core.transfer  # noqa: F401
+
         from ..usd import diagnostics, pipeline, verification  # noqa: F401
 
         verification.load_validators()

@@ -15,7 +15,6 @@ from scipy.spatial import cKDTree
 from .native import jit, topology_loops
 
 
-
 def weld_map(V, tolerance):
     """Map coincident points (closer than ``tolerance``) to one representative.
 

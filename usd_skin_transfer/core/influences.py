@@ -14,8 +14,9 @@ weights" does, but continuously (:func:`fade_small`).
 import numpy as np
 import scipy.sparse as sp
 
-from .native import influence_loops, jit
 from ..settings import TOLERANCES
+from .native import influence_loops, jit
+
 
 def _row_ranks(W, min_count=0):
     """Rank (0 = largest, ties by column) of each stored entry within its row.

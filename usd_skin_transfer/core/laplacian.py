@@ -15,9 +15,8 @@ triangles all have that slack keeps its lengths (ε = 0).
 import numpy as np
 import scipy.sparse as sp
 
-from .native import geometry_loops, jit
 from ..settings import TOLERANCES
-
+from .native import geometry_loops, jit
 
 
 def _corner_cotangents(V, F):

@@ -29,9 +29,9 @@ Measured on the evaluation cases in docs/quality.md.
 
 import numpy as np
 
+from ..settings import TOLERANCES
 from . import neighbourhood, rays
 from .matching import face_normals
-from ..settings import TOLERANCES
 
 #: How far behind a point its outer layer may lie, in D.
 LAYER_REACH = 2.0

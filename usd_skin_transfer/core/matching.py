@@ -13,9 +13,9 @@ import igl
 import numpy as np
 import scipy.sparse as sp
 
-from .native import closest_loops, geometry_loops, jit, weight_loops
 from ..errors import InputError
 from ..settings import TOLERANCES
+from .native import closest_loops, geometry_loops, jit, weight_loops
 
 log = logging.getLogger(__name__)
 

@@ -62,7 +62,8 @@ def front_points(V, N, labels, count, max_distance):
     kept, trees = np.zeros(count, dtype=bool), {}
     for p in np.argsort(rank):
         fronts = [q for q in candidates[p] if kept[q] and rank[q] < rank[p]]
-        twin = _lying_on(V, N, members[p], sorted(fronts, key=rank.__getitem__), members, trees, gap) if fronts else None
+        fronts = sorted(fronts, key=rank.__getitem__)
+        twin = _lying_on(V, N, members[p], fronts, members, trees, gap) if fronts else None
         if twin is None:
             kept[p] = True
         else:

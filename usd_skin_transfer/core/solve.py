@@ -10,8 +10,8 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from . import cleanup, contact, inpainting, layers, neighbourhood, shells, winding
 from ..errors import MeshError
+from . import cleanup, contact, inpainting, layers, neighbourhood, shells, winding
 from .matching import angle_ok, match
 from .native import jit
 

@@ -13,12 +13,12 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
-from . import cleanup, influences, islands, neighbourhood, smoothing
 from ..errors import InputError
-from .matching import BodySurface
-from .solve import Solve, announce_stage, set_rows
-from .results import IslandReport, TransferResult
 from ..settings import DEFAULT_SETTINGS, TOLERANCES
+from . import cleanup, influences, islands, neighbourhood, smoothing
+from .matching import BodySurface
+from .results import IslandReport, TransferResult
+from .solve import Solve, announce_stage, set_rows
 
 log = logging.getLogger(__name__)
 
@@ -142,7 +142,8 @@ def _repair_empty_rows(W, closest, K):
 
 def _result(state, W, rep, region, K, D):
     m, back = state.m, state.front_of >= 0
-    n_matched = np.bincount(np.maximum(state.labels, 0), weights=(m["matched"] & (state.labels >= 0)), minlength=state.count)
+    n_matched = np.bincount(np.maximum(state.labels, 0), weights=(m["matched"] & (state.labels >= 0)),
+                            minlength=state.count)
     sizes = np.bincount(state.labels[state.labels >= 0], minlength=state.count)
     reports = tuple(
         IslandReport(c, int(sizes[c]), int(n_matched[c]), *state.reports.get(c, (islands.POLICY_MATCHED, 0.0)))

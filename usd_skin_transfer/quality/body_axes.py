@@ -8,7 +8,6 @@ import dataclasses
 
 import numpy as np
 
-
 _UP_AXES = {"Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0), "X": (1.0, 0.0, 0.0)}
 
 

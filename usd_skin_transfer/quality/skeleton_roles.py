@@ -25,7 +25,6 @@ the joint nearest the root.
 """
 
 import collections
-
 import re
 
 import numpy as np

@@ -70,8 +70,8 @@ def stretch_view(rest, posed, faces, values, axes):
     line of sight, so the view is the one that hides the least of how the
     stretched points moved (their displacement, weighted by the stretch of
     their faces); the front wins unless another view hides :data:`FRONT_MARGIN`
-    of that motion less, or when nothing stretches by :data:`MIN_STRETCH`. Arms raised are seen from the front, a sitting pose or
-    a stride from the side.
+    of that motion less, or when nothing stretches by :data:`MIN_STRETCH`. Arms raised
+    are seen from the front, a sitting pose or a stride from the side.
 
     Parameters
     ----------

@@ -24,8 +24,8 @@ import logging
 
 from pxr import Usd
 
-from . import classification, variants
 from ..errors import DiscoveryError
+from . import classification, variants
 
 log = logging.getLogger(__name__)
 

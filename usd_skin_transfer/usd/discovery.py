@@ -18,8 +18,8 @@ import logging
 
 from pxr import Sdf, UsdGeom, UsdSkel
 
-from .classification import broken_reason, nearest_skel_root, scan
 from ..errors import DiscoveryError, prim_message
+from .classification import broken_reason, nearest_skel_root, scan
 
 logger = logging.getLogger(__name__)
 

@@ -17,10 +17,10 @@ import logging
 import os
 import time
 
-from . import authoring, meshdata, provenance, schema, variants
-from ..errors import AuthoringError, SkinTransferError, prim_message
 from ..core.surface_cache import SURFACES, surface_key
+from ..errors import AuthoringError, SkinTransferError, prim_message
 from ..quality.report import GarmentReport, selection_label
+from . import authoring, meshdata, provenance, schema, variants
 
 log = logging.getLogger(__name__)
 

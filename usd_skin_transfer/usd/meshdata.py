@@ -18,8 +18,8 @@ import scipy.sparse
 from pxr import Usd, UsdGeom, UsdSkel
 
 from ..core import geometry
-from .body_weights import read_weights, warn_unnormalised
 from ..errors import BindingError, MeshError, prim_message
+from .body_weights import read_weights, warn_unnormalised
 
 logger = logging.getLogger(__name__)
 

@@ -27,13 +27,13 @@ import numpy as np
 from pxr import Sdf, Usd
 
 from .. import __version__
+from ..errors import AuthoringError, SkinTransferError, prim_message
+from ..quality.report import StageReport
+from ..settings import DEFAULT_SETTINGS
 from . import authoring, resume, saving, verification
 from .combinations import MAX_COMBINATIONS, combinations
-from ..errors import AuthoringError, SkinTransferError, prim_message
 from .runs import compute_runs, labelled
-from ..quality.report import StageReport
 from .variants import Choice, apply_selection, in_place_target, overlay_target
-from ..settings import DEFAULT_SETTINGS
 
 log = logging.getLogger(__name__)
 

@@ -15,11 +15,11 @@ import hashlib
 import numpy as np
 from pxr import Sdf, UsdGeom
 
+from ..errors import AuthoringError, DiscoveryError, SkinTransferError, prim_message
+from ..quality.report import selection_label
 from . import discovery, variants
 from .jobs import compute_jobs
 from .meshdata import bind_time
-from ..errors import AuthoringError, DiscoveryError, SkinTransferError, prim_message
-from ..quality.report import selection_label
 
 
 @dataclasses.dataclass

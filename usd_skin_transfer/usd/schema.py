@@ -18,10 +18,8 @@ import numpy as np
 from pxr import Usd, UsdGeom
 
 from ..errors import SchemaError, SettingsError, prim_message
-from .schema_definition import (FALLBACKS, INPAINT_MASK_PRIMVAR, PROPERTIES, PROPERTY_BY_FIELD,
-                                SOURCE_REL, normalise)
 from ..settings import DEFAULT_SETTINGS, TransferSettings
-
+from .schema_definition import FALLBACKS, INPAINT_MASK_PRIMVAR, PROPERTIES, PROPERTY_BY_FIELD, SOURCE_REL, normalise
 
 _UNSET = object()
 

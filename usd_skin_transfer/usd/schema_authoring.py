@@ -10,8 +10,8 @@ import logging
 
 from pxr import Sdf, Usd
 
-from . import saving
 from ..errors import SaveError, SchemaError, prim_message
+from . import saving
 from .schema_definition import (
     API_NAME,
     NAMESPACE,

@@ -13,10 +13,10 @@ import logging
 import numpy as np
 from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt
 
-from ..errors import prim_message
 from ..core.geometry import transform_points
-from .meshdata import bind_time
+from ..errors import prim_message
 from ..settings import TOLERANCES
+from .meshdata import bind_time
 
 log = logging.getLogger(__name__)
 

@@ -70,7 +70,8 @@ def _library_candidates():
     root = os.path.dirname(os.path.abspath(kvxopt.__file__))
     patterns = ("libcholmod*.so*", "libcholmod*.dylib", "cholmod*.dll", "libcholmod*.dll")
     folders = (os.path.join(root, "..", "kvxopt.libs"), os.path.join(root, ".dylibs"), root)
-    return [path for folder in folders for pattern in patterns for path in sorted(glob.glob(os.path.join(folder, pattern)))]
+    return [path for folder in folders for pattern in patterns
+            for path in sorted(glob.glob(os.path.join(folder, pattern)))]
 
 
 def _bind(lib):

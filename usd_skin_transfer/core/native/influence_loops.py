@@ -6,7 +6,6 @@ Plain Python over canonical CSR arrays; :func:`jit.compiled` compiles them.
 
 import numpy as np
 
-
 # Called from the compiled loops, so compiled with them (see jit.compiled).
 JIT_HELPERS = ("_normalised_row", "_rank_largest", "_row_buffers")
 
