@@ -106,3 +106,12 @@ def test_public_front_doors():
     assert usd_skin_transfer.TransferResult is results.TransferResult
     assert TransferSettings().max_angle > 0
     assert set(usd_skin_transfer.__all__) <= set(dir(usd_skin_transfer))
+
+
+def test_the_code_follows_the_projects_lint_rules():
+    # pyproject.toml's [tool.ruff]: pyflakes and pycodestyle, imports in sections, 120 columns.
+    pytest.importorskip("ruff")
+    root = PACKAGE.parent
+    done = subprocess.run([sys.executable, "-m", "ruff", "check", "--no-cache", "usd_skin_transfer", "benchmarks",
+                           "tests", "schemas"], cwd=root, capture_output=True, text=True)
+    assert done.returncode == 0, done.stdout + done.stderr
