@@ -25,6 +25,8 @@ TEAR_SLACK, P99_SLACK = 0.02, 0.01
 TEARING_MATTERS = 0.05
 #: The two halves: Ready Player Me characters, and the rest (Quaternius and the sample).
 HALVES = {"A": "Ready Player Me", "B": "Quaternius + sample"}
+#: The figure of each method that each check of the bar reads.
+CHECKED_FIGURE = {"tear": "stretch_p999", "p99": "stretch_p99", "follow": "follow", "error": "error"}
 
 
 def half_of(case_name):
@@ -42,16 +44,16 @@ def verdict(q):
     tear_refs = [q[m]["stretch_p999"] for m in BASELINES if _finite(q[m]["stretch_p999"])]
     plains = [q[m]["stretch_p99"] for m in ("plain", "anchored") if _finite(q[m]["stretch_p99"])]
     p99_ref = min(plains) if plains else closest["stretch_p99"]
-    checks = {
-        "tear": (ours["stretch_p999"], 1.1 * min(tear_refs) + TEAR_SLACK if tear_refs else math.nan),
-        "p99": (ours["stretch_p99"], 1.1 * p99_ref + P99_SLACK),
-        "follow": (ours["follow"], max(1.5 * closest["follow"], 0.005) if _finite(closest["follow"])
-                   else 0.005),
+    limits = {
+        "tear": 1.1 * min(tear_refs) + TEAR_SLACK if tear_refs else math.nan,
+        "p99": 1.1 * p99_ref + P99_SLACK,
+        "follow": max(1.5 * closest["follow"], 0.005) if _finite(closest["follow"]) else 0.005,
     }
     if _finite(closest["error"]):
-        checks["error"] = (ours["error"], closest["error"] + 0.02)
+        limits["error"] = closest["error"] + 0.02
     out = {}
-    for name, (value, limit) in checks.items():
+    for name, limit in limits.items():
+        value = ours[CHECKED_FIGURE[name]]
         if name == "follow" and not _finite(value):
             out[name] = (None, value, limit)          # no garment point near the body: n/a
         else:
@@ -62,10 +64,6 @@ def verdict(q):
 def passes(row):
     """Whether a garment's row clears every check of the bar."""
     return all(v["ok"] is not False for v in row["verdict"].values())
-
-
-#: The figure of each method that each check of the bar reads.
-CHECKED_FIGURE = {"tear": "stretch_p999", "p99": "stretch_p99", "follow": "follow", "error": "error"}
 
 
 def cleared_by(row):
