@@ -25,6 +25,8 @@ TEAR_SLACK, P99_SLACK = 0.02, 0.01
 TEARING_MATTERS = 0.05
 #: The two halves: Ready Player Me characters, and the rest (Quaternius and the sample).
 HALVES = {"A": "Ready Player Me", "B": "Quaternius + sample"}
+#: The checks issue 13 makes on characters we do not have (the error needs the authors' weights).
+UNSEEN_CHECKS = ("tear", "p99", "follow", "refused")
 #: The figure of each method that each check of the bar reads.
 CHECKED_FIGURE = {"tear": "stretch_p999", "p99": "stretch_p99", "follow": "follow", "error": "error"}
 
@@ -64,6 +66,11 @@ def verdict(q):
 def passes(row):
     """Whether a garment's row clears every check of the bar."""
     return all(v["ok"] is not False for v in row["verdict"].values())
+
+
+def on_unseen_checks(row):
+    """The row judged only by :data:`UNSEEN_CHECKS` (a new dict; the row is not changed)."""
+    return {**row, "verdict": {k: v for k, v in row["verdict"].items() if k in UNSEEN_CHECKS}}
 
 
 def cleared_by(row):

@@ -193,15 +193,20 @@ def print_summary(rows, seconds):
             print(f"  below the bar: {r['case']} {r['garment']}: {', '.join(failed)}{cleared}")
 
 
+def parser():
+    """The command line: what to score, the probes, and the ablations."""
+    command = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    command.add_argument("--json", type=Path, help="also write every number to this JSON file")
+    command.add_argument("--pictures", type=Path, help="write one PNG per garment into this folder")
+    command.add_argument("--case", nargs="*", help="only these case names")
+    command.add_argument("--half", choices=sorted(_bar.HALVES), help="only the cases of this half")
+    _probes.add_arguments(command)
+    _ablation.add_arguments(command)
+    return command
+
+
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--json", type=Path, help="also write every number to this JSON file")
-    parser.add_argument("--pictures", type=Path, help="write one PNG per garment into this folder")
-    parser.add_argument("--case", nargs="*", help="only these case names")
-    parser.add_argument("--half", choices=sorted(_bar.HALVES), help="only the cases of this half")
-    _probes.add_arguments(parser)
-    _ablation.add_arguments(parser)
-    args = parser.parse_args(argv)
+    args = parser().parse_args(argv)
     _ablation.apply_patches(args)
     logging.basicConfig(level=logging.WARNING)
     t0 = time.perf_counter()

@@ -8,6 +8,7 @@ benchmarks/quality.py prints the numbers.
 import argparse
 import contextlib
 import importlib.util
+import json
 import sys
 from pathlib import Path
 
@@ -205,3 +206,30 @@ def test_follow_not_scored_for_ours_is_not_asked_of_the_baselines():
     row = _row(ours=_figures(0.10, 0.90, float("nan")), closest=_figures(0.50, 0.70, float("nan")))
     assert row["verdict"]["follow"]["ok"] is None
     assert bar.cleared_by(row) == ["closest"]
+
+
+def test_the_unseen_checks_leave_out_only_the_error():
+    # Issue 13 checks tearing, p99 and follow on characters we do not have; the error needs the authors.
+    bar = _bar_module()
+    row = _row(ours=_figures(0.27, 0.55, 0.004, error=0.5), closest=_figures(0.50, 1.00, 0.002, error=0.1),
+               plain=_figures(0.25, 0.50, 0.004))
+    assert not bar.passes(row) and row["verdict"]["error"]["ok"] is False
+    assert bar.passes(bar.on_unseen_checks(row))
+    assert row["verdict"]["error"]["ok"] is False  # the row itself is left as it was
+    far = _row(ours=_figures(0.27, 0.55, 0.009), closest=_figures(0.50, 1.00, 0.002), plain=_figures(0.25, 0.50, 0.004))
+    assert not bar.passes(bar.on_unseen_checks(far)) and bar.cleared_by(bar.on_unseen_checks(far)) == ["plain"]
+
+
+def test_the_probe_table_tallies_what_quality_scores_under_each_probe(tmp_path, capsys):
+    with _benchmarks_importable():
+        import probe_table
+        import quality
+        out = tmp_path / "tallies.json"
+        assert probe_table.main(["--case", "sample_character", "--probe", "sink 0.5", "--probe", "as they are",
+                                 "--jobs", "1", "--json", str(out)]) == 0
+        rows = quality.run(quality.parser().parse_args(["--case", "sample_character", "--inflate=-0.5"]))
+    tallies = json.loads(out.read_text())
+    assert list(tallies) == ["as they are", "sink 0.5"]  # the table's order, not the command line's
+    assert tallies["sink 0.5"] == probe_table.tally(rows)
+    assert tallies["sink 0.5"]["B"]["garments"] == 5 and tallies["sink 0.5"]["A"]["garments"] == 0
+    assert "| as they are | sink 0.5 | all |" in capsys.readouterr().out
