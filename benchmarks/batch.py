@@ -45,9 +45,9 @@ sys.path.insert(0, str(HERE.parent / "sample_stages"))
 sys.path.insert(0, str(HERE.parent))
 
 import make_sample_stages as sample  # noqa: E402
-from stage_overhead import write_stage  # noqa: E402
 
 import synthetic  # noqa: E402
+from stage_overhead import write_stage  # noqa: E402
 
 #: The installed command next to this interpreter, else the module.
 _SCRIPT = Path(sys.executable).with_name("usdskintransfer")

@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
-from test_poses import skeleton
 
 import usdbuild
+from test_poses import skeleton
 from usd_skin_transfer import transfer_stage
 from usd_skin_transfer.quality import pictures
 from usd_skin_transfer.quality.body_axes import view_frame

@@ -7,9 +7,9 @@ import os
 import numpy as np
 import pytest
 from pxr import Usd
-from test_batch import move_garment, stamps
 
 import usdbuild
+from test_batch import move_garment, stamps
 from test_pipeline import assert_verified
 from usd_skin_transfer import TransferSettings, transfer_stage
 from usd_skin_transfer.cli import main

@@ -4,9 +4,9 @@ import os
 import shutil
 
 import pytest
-from test_batch import break_point, characters
 
 from browser import Browser, find_chromium
+from test_batch import break_point, characters
 from usd_skin_transfer.cli import main
 
 pytest.importorskip("matplotlib")

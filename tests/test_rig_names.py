@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 from pxr import UsdSkel, Vt
-from test_poses import ALL_POSES, skeleton
 
 import usdbuild
+from test_poses import ALL_POSES, skeleton
 from usd_skin_transfer import transfer_stage
 from usd_skin_transfer.quality.poses import missing_roles, missing_roles_message, test_poses as make_poses
 from usd_skin_transfer.quality.skeleton_roles import leaf_key, shared_prefix
