@@ -27,6 +27,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path[:0] = [str(HERE), str(HERE.parent)]
 
+import _ablation  # noqa: E402
 import _bar  # noqa: E402
 import quality  # noqa: E402
 
@@ -47,7 +48,7 @@ PROBES = {
 def score(argv):
     """quality.py's rows for one probe (its flags ``argv``), its printing swallowed."""
     args = quality.parser().parse_args(argv)
-    quality._ablation.apply_patches(args)
+    _ablation.apply_patches(args)
     with contextlib.redirect_stdout(io.StringIO()):
         return quality.run(args)
 
@@ -82,7 +83,7 @@ def main(argv=None):
     command.add_argument("--jobs", type=int, default=2, help="probes scored side by side (processes)")
     command.add_argument("--json", type=Path, help="also write the tallies to this JSON file")
     command.add_argument("--probe", action="append", choices=sorted(PROBES), help="only these probes")
-    quality._ablation.add_arguments(command)
+    _ablation.add_arguments(command)
     args = command.parse_args(argv)
     probes = {name: flags for name, flags in PROBES.items() if not args.probe or name in args.probe}
     jobs = [flags + _scored_as(args) for flags in probes.values()]
