@@ -12,7 +12,7 @@ Usage::
 
     python benchmarks/probe_table.py [--set FIELD=VALUE ...] [--patch MODULE.NAME=VALUE ...]
                                      [--laplacian ours|robust-laplacian] [--case NAME ...]
-                                     [--jobs N] [--json out.json]
+                                     [--probe NAME ...] [--jobs N] [--json out.json]
 """
 
 import argparse
@@ -61,8 +61,8 @@ def tally(rows):
         half["garments"] += 1
         if _bar.passes(row):
             half["clear"] += 1
-        elif _bar.cleared_by(row):
-            half["lost"].append(f"{row['garment'].rsplit('/', 1)[-1]} ({', '.join(_bar.cleared_by(row))})")
+        elif baselines := _bar.cleared_by(row):
+            half["lost"].append(f"{row['garment'].rsplit('/', 1)[-1]} ({', '.join(baselines)})")
     return out
 
 
