@@ -2,8 +2,8 @@
 
 Denser meshes of the same surface (:func:`subdivided`), cloth seen from both sides
 (:func:`double_sided`, :func:`back_shelled`), garments exported inside out
-(:func:`inside_out`), a looser fit (:func:`inflated`) and a flared one (:func:`flared`,
-at the bottom or the top). The authors' weights still fit every point, so the same bar
+(:func:`inside_out`), a looser fit or one sunk into a fuller body (:func:`inflated`)
+and a flared one (:func:`flared`, at the bottom or the top). The authors' weights still fit every point, so the same bar
 applies.
 """
 
@@ -13,6 +13,7 @@ import igl
 import numpy as np
 
 from _cases import Mesh
+from usd_skin_transfer.quality.metrics import matching_distance
 
 
 def subdivide(points, faces, values=()):
@@ -81,7 +82,7 @@ def back_shelled(case, amount):
         return case
     garments, truth = [], {}
     for g in case.garments:
-        D = 0.05 * float(np.linalg.norm(np.ptp(g.points, axis=0)))
+        D = matching_distance(g.points)
         back = g.points - (float(amount) * D) * _vertex_normals(g.points, g.faces)
         garments.append(Mesh(g.path, np.vstack([g.points, back]),
                              np.vstack([g.faces, g.faces[:, ::-1] + len(g.points)])))
@@ -125,7 +126,7 @@ def _moved_off_the_body(case, amount_of, only):
         if only and not any(name in g.path for name in only):
             garments.append(g)
             continue
-        D = 0.05 * float(np.linalg.norm(np.ptp(g.points, axis=0)))
+        D = matching_distance(g.points)
         normals = _vertex_normals(g.points, g.faces)
         _, face, _ = igl.point_mesh_squared_distance(g.points, body.points, body.faces.astype(np.int64))
         facing_body = np.einsum("ij,ij->i", normals, body_normals[face]) < 0
@@ -193,9 +194,9 @@ def add_arguments(parser):
 
 def probed(case, args):
     """The case as the probes of ``args`` change it (each is off unless asked for)."""
-    case = subdivided(case, getattr(args, "subdivide", 0))
-    case = inflated(case, getattr(args, "inflate", 0.0), getattr(args, "inflate_only", None))
     only = getattr(args, "inflate_only", None)
+    case = subdivided(case, getattr(args, "subdivide", 0))
+    case = inflated(case, getattr(args, "inflate", 0.0), only)
     case = flared(case, getattr(args, "flare", 0.0), only)
     case = flared(case, getattr(args, "flare_up", 0.0), only, upwards=True)
     case = inside_out(case) if getattr(args, "inside_out", False) else case
