@@ -68,6 +68,27 @@ def test_rigid_garment_has_zero_stretch_and_bad_follow():
     assert metrics.follow(G, rigid, P, F, W, poses, D) > 0.05
 
 
+def test_a_garment_faces_the_body_when_its_normals_agree_with_the_body_beneath():
+    P, F, W, poses = bent_limb()
+    G = P * np.array([1.02, 1.0, 1.02])
+    assert metrics.facing_the_body(G, F, P, F).all()
+    assert not metrics.facing_the_body(G, F[:, ::-1], P, F).any()   # wound the other way: faces away
+    loose = np.vstack([G, [[0.5, 1.0, 0.0]]])                       # a point in no face has no normal
+    assert not metrics.facing_the_body(loose, F, P, F)[-1]
+
+
+def test_follow_among_some_points_scores_only_those():
+    P, F, W, poses = bent_limb()
+    G = P * np.array([1.02, 1.0, 1.02])
+    rigid = np.zeros_like(W)
+    rigid[:, 0] = 1.0
+    D = metrics.matching_distance(G)
+    upper = G[:, 1] < 0.5                                   # far from the knee: rigid is right there
+    assert metrics.follow(G, rigid, P, F, W, poses, D, among=upper) == pytest.approx(0.0, abs=1e-9)
+    assert metrics.follow(G, rigid, P, F, W, poses, D, among=~upper) > 0.05
+    assert np.isnan(metrics.follow(G, rigid, P, F, W, poses, D, among=np.zeros(len(G), bool)))
+
+
 def test_offset_body_with_body_weights_scores_like_the_body():
     P, F, W, poses = bent_limb()
     G = P + 0.001 * vertex_normals(P, F)

@@ -24,7 +24,7 @@ log = logging.getLogger(__name__)
 
 
 def garment_quality(garment_points=None, garment_faces=None, weights=None, body_points=None,
-                    body_faces=None, body_weights=None, poses=None, truth=None, D=None, *,
+                    body_faces=None, body_weights=None, poses=None, truth=None, D=None, facing=None, *,
                     skeleton=None, body=None, garment=None, result=None, settings=None):
     """All metrics of one garment's weights.
 
@@ -48,18 +48,21 @@ def garment_quality(garment_points=None, garment_faces=None, weights=None, body_
         The author's weights.
     D : float, optional
         Matching distance; default :func:`matching_distance`.
+    facing : (n,) bool array, optional
+        The points that face the body (:func:`.metrics.facing_the_body`); adds
+        ``follow_facing``, the follow over only those.
 
     Returns
     -------
     dict
-        ``stretch_p99``, ``stretch_p999``, ``follow``, ``error``,
-        ``error_reliable`` (floats, NaN when unavailable) and ``stretch``
+        ``stretch_p99``, ``stretch_p999``, ``follow``, ``follow_facing`` (NaN without
+        ``facing``), ``error``, ``error_reliable`` (floats, NaN when unavailable) and ``stretch``
         (the full :func:`stretch` dict, or None).
     """
     if result is not None:
         return pipeline_quality(skeleton, body, garment, result, settings, truth)
     nan = float("nan")
-    out = {"stretch_p99": nan, "stretch_p999": nan, "follow": nan, "error": nan,
+    out = {"stretch_p99": nan, "stretch_p999": nan, "follow": nan, "follow_facing": nan, "error": nan,
            "error_reliable": nan, "stretch": None}
     if weights is None:
         return out
@@ -67,6 +70,9 @@ def garment_quality(garment_points=None, garment_faces=None, weights=None, body_
     s = stretch(garment_points, garment_faces, weights, poses)
     out.update(stretch_p99=s["p99"], stretch_p999=s["p999"], stretch=s,
                follow=follow(garment_points, weights, body_points, body_faces, body_weights, poses, D))
+    if facing is not None:
+        out["follow_facing"] = follow(garment_points, weights, body_points, body_faces, body_weights, poses, D,
+                                      among=facing)
     if truth is not None:
         e = weight_error(weights, truth, unused_joints(body_weights))
         out.update(error=e["mean_l1_half"], error_reliable=e["mean_l1_half_reliable"])

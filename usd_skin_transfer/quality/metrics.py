@@ -10,6 +10,11 @@ Metrics (all computed by deforming with linear blend skinning in test poses):
   the body;
 * **weight error** — half the L1 distance to the author's weights, per vertex.
 
+:func:`facing_the_body` tells the near points that face the body from those that face
+away from it, across a gap, toward another body part (a sleeve's underside over the
+torso): following that part is what tears a garment, so a follow over only the points
+that face the body tells such misses apart.
+
 Per-garment bundles of them (with the baselines and ``--truth`` weights) are
 built in :mod:`usd_skin_transfer.quality.evaluation`.
 """
@@ -18,10 +23,13 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..core.geometry import mesh_edges
+from ..core.matching import face_normals, vertex_normals
 from .reference_matching import interpolate_barycentric, reference_closest_point
 
 #: Fraction of the garment's bbox diagonal used as matching distance D.
 DISTANCE_RATIO = 0.05
+#: Largest angle between a garment point's normal and the body's beneath it for it to face the body (the paper's θ).
+FACING_ANGLE = 30.0
 #: Truth rows putting at least this much on joints the body never uses are unreliable.
 UNRELIABLE_MASS = 0.05
 
@@ -104,7 +112,7 @@ def _percentiles(values, qs):
     return tuple(float(v) for v in np.percentile(values, qs))
 
 
-def follow(garment_points, garment_weights, body_points, body_faces, body_weights, poses, D):
+def follow(garment_points, garment_weights, body_points, body_faces, body_weights, poses, D, among=None):
     """How well garment points near the body keep their distance to it when posed.
 
     Parameters
@@ -117,6 +125,8 @@ def follow(garment_points, garment_weights, body_points, body_faces, body_weight
     poses : sequence of Pose
     D : float
         Matching distance; points within ``D / 2`` of the body at rest count.
+    among : (n,) bool array, optional
+        Only these points can count (e.g. :func:`facing_the_body`).
 
     Returns
     -------
@@ -132,6 +142,8 @@ def follow(garment_points, garment_weights, body_points, body_faces, body_weight
     sqrD, tri, bary = reference_closest_point(body_points, F, G)
     dist = np.sqrt(np.maximum(sqrD, 0.0))
     near = dist <= 0.5 * D
+    if among is not None:
+        near &= np.asarray(among, dtype=bool)
     if not near.any() or not poses:
         return float("nan")
     Wg = garment_weights[near] if sp.issparse(garment_weights) else np.asarray(garment_weights)[near]
@@ -144,6 +156,32 @@ def follow(garment_points, garment_weights, body_points, body_faces, body_weight
         changes.append(np.abs(np.linalg.norm(g - b, axis=1) - rest))
     (p95,) = _percentiles(np.concatenate(changes), (95.0,))
     return p95 / float(np.ptp(G, axis=0).max())
+
+
+def facing_the_body(garment_points, garment_faces, body_points, body_faces, max_angle=FACING_ANGLE):
+    """Garment points whose normal is within ``max_angle`` of the body's at their closest point.
+
+    Parameters
+    ----------
+    garment_points : (n, 3) float array
+    garment_faces : (m, 3) int array
+    body_points : (nb, 3) float array
+    body_faces : (mb, 3) int array
+    max_angle : float
+        Degrees.
+
+    Returns
+    -------
+    (n,) bool array
+        False also where a normal is undefined (a point in no face).
+    """
+    G = np.asarray(garment_points, dtype=np.float64)
+    Vb, Fb = np.asarray(body_points, dtype=np.float64), np.asarray(body_faces, dtype=np.int64)
+    _, tri, _ = reference_closest_point(Vb, Fb, G)
+    body_normals = face_normals(Vb, Fb)
+    body_normals /= np.maximum(np.linalg.norm(body_normals, axis=1, keepdims=True), 1e-300)
+    cosine = np.einsum("ij,ij->i", vertex_normals(G, np.asarray(garment_faces, dtype=np.int64)), body_normals[tri])
+    return cosine >= np.cos(np.radians(max_angle))
 
 
 def unused_joints(body_weights):
@@ -207,4 +245,4 @@ def matching_distance(garment_points, ratio=DISTANCE_RATIO):
     return ratio * float(np.linalg.norm(np.ptp(G, axis=0)))
 
 
-__all__ = ["follow", "lbs", "matching_distance", "stretch", "unused_joints", "weight_error"]
+__all__ = ["facing_the_body", "follow", "lbs", "matching_distance", "stretch", "unused_joints", "weight_error"]
