@@ -14,6 +14,10 @@ The limits come from the baselines' figures; a garment below the bar that a
 baseline clears with the same limits is one a simple method gets right and ours
 does not: a real loss, where one that no baseline clears (closest point tears,
 the plain methods come out rigid and leave the body) may ask the impossible.
+A follow miss only at the near points that face away from the body
+(:func:`misses_follow_only_facing_away`) is such a one: across a gap, the nearest
+body surface is another part (the torso under a sleeve, the other leg), and
+following it is what makes closest point tear.
 """
 
 import math
@@ -40,6 +44,11 @@ def _finite(x):
     return x is not None and math.isfinite(x)
 
 
+def follow_limit(closest_follow):
+    """The follow check's limit from closest point's follow: max(1.5 × it, 0.005)."""
+    return max(1.5 * closest_follow, 0.005) if _finite(closest_follow) else 0.005
+
+
 def verdict(q):
     """The bar for ours given per-method quality dicts; dict of check -> (ok, value, limit)."""
     ours, closest = q["ours"], q["closest"]
@@ -49,7 +58,7 @@ def verdict(q):
     limits = {
         "tear": 1.1 * min(tear_refs) + TEAR_SLACK if tear_refs else math.nan,
         "p99": 1.1 * p99_ref + P99_SLACK,
-        "follow": max(1.5 * closest["follow"], 0.005) if _finite(closest["follow"]) else 0.005,
+        "follow": follow_limit(closest["follow"]),
     }
     if _finite(closest["error"]):
         limits["error"] = closest["error"] + 0.02
@@ -90,6 +99,22 @@ def cleared_by(row):
                 return False
         return True
     return [m for m in BASELINES if clears(m)]
+
+
+def misses_follow_only_facing_away(row):
+    """Whether ours misses the follow check, yet meets it over the near points that face the body.
+
+    Meets it: ``follow_facing`` (quality.py's follow over the near points within the
+    paper's θ of the body's normal) is within :func:`follow_limit` of closest point's
+    own ``follow_facing``, or no near point faces the body at all (NaN). False for a
+    row without the figure.
+    """
+    check = row["verdict"].get("follow")
+    q = row["methods"]
+    if not check or check["ok"] is not False or "follow_facing" not in q["ours"]:
+        return False
+    ours = q["ours"]["follow_facing"]
+    return not _finite(ours) or ours <= follow_limit(q["closest"].get("follow_facing"))
 
 
 def tear_ratio_to_author(row):

@@ -5,8 +5,10 @@ Each probe changes every garment of every case the way another character might
 sunk into a fuller body. For each, per half, the table gives the garments that
 clear issue 13's checks on characters we do not have (tearing, p99, follow; no
 garment refused), and in brackets the misses a baseline clears with the same
-limits: the real losses (``_bar.cleared_by``). ``--set`` and ``--patch`` score
-a variant the same way, so two tables compare a change over every probe.
+limits: the real losses (``_bar.cleared_by``). Two more rows count the follow
+misses, and those only at near points that face away from the body
+(``_bar.misses_follow_only_facing_away``). ``--set`` and ``--patch`` score a
+variant the same way, so two tables compare a change over every probe.
 
 Usage::
 
@@ -54,11 +56,14 @@ def score(argv):
 
 
 def tally(rows):
-    """Per half: garments, those clearing the unseen checks, and the misses a baseline clears (names)."""
-    out = {h: {"garments": 0, "clear": 0, "lost": []} for h in _bar.HALVES}
+    """Per half: garments, those clearing the unseen checks, the misses a baseline clears (names),
+    the follow misses, and those only where the garment faces away from the body."""
+    out = {h: {"garments": 0, "clear": 0, "lost": [], "follow_misses": 0, "facing_away": 0} for h in _bar.HALVES}
     for row in map(_bar.on_unseen_checks, rows):
         half = out[row["half"]]
         half["garments"] += 1
+        half["follow_misses"] += row["verdict"].get("follow", {}).get("ok") is False
+        half["facing_away"] += _bar.misses_follow_only_facing_away(row)
         if _bar.passes(row):
             half["clear"] += 1
         elif baselines := _bar.cleared_by(row):
@@ -66,14 +71,24 @@ def tally(rows):
     return out
 
 
+#: The table's rows: a label, and each half's figure of a tally.
+ROWS = {
+    "clear (lost to a baseline)": lambda t: (t["clear"], len(t["lost"])),
+    "follow misses": lambda t: (t["follow_misses"],),
+    "of them only facing away": lambda t: (t["facing_away"],),
+}
+
+
 def table(tallies):
-    """Markdown: one column a probe, then the totals; cells ``A·B (lost A·lost B)``."""
-    def cell(t):
-        return f"{t['A']['clear']}·{t['B']['clear']} ({len(t['A']['lost'])}·{len(t['B']['lost'])})"
-    total = {h: {"clear": sum(t[h]["clear"] for t in tallies.values()),
-                 "lost": [x for t in tallies.values() for x in t[h]["lost"]]} for h in _bar.HALVES}
-    lines = ["| " + " | ".join([*tallies, "all"]) + " |", "|---" * (len(tallies) + 1) + "|",
-             "| " + " | ".join([*(cell(t) for t in tallies.values()), cell(total)]) + " |"]
+    """Markdown: a column a probe, then the totals; cells ``A·B``, the first row ``A·B (lost A·lost B)``."""
+    total = {h: {key: sum(t[h][key] for t in tallies.values()) for key in ("clear", "follow_misses", "facing_away")}
+             | {"lost": [x for t in tallies.values() for x in t[h]["lost"]]} for h in _bar.HALVES}
+    def cell(t, figures):
+        (a, *lost_a), (b, *lost_b) = figures(t["A"]), figures(t["B"])
+        return f"{a}·{b}" + (f" ({lost_a[0]}·{lost_b[0]})" if lost_a else "")
+    lines = ["| | " + " | ".join([*tallies, "all"]) + " |", "|---" * (len(tallies) + 2) + "|"]
+    for label, figures in ROWS.items():
+        lines.append(f"| {label} | " + " | ".join(cell(t, figures) for t in [*tallies.values(), total]) + " |")
     return "\n".join(lines)
 
 

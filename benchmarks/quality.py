@@ -49,11 +49,14 @@ from usd_skin_transfer import transfer_weights  # noqa: E402
 from usd_skin_transfer.core import BodySurface  # noqa: E402
 from usd_skin_transfer.quality import baselines, evaluation as ev  # noqa: E402
 from usd_skin_transfer.quality.body_axes import body_frame  # noqa: E402
+from usd_skin_transfer.quality.metrics import facing_the_body  # noqa: E402
 from usd_skin_transfer.quality.poses import test_poses  # noqa: E402
 from usd_skin_transfer.quality.skeleton_roles import find_roles  # noqa: E402
 
 METHODS = ("ours", "closest", "plain", "anchored", "author")
 METRICS = ("stretch_p99", "stretch_p999", "follow", "error", "error_reliable")
+#: Every figure a row keeps: the printed ones, and the follow over the near points facing the body.
+FIGURES = (*METRICS, "follow_facing")
 
 log = logging.getLogger("quality")
 
@@ -91,11 +94,12 @@ def garment_row(case, garment, poses, settings, body_surface):
     b = case.body
     truth = case.truth.get(garment.path)
     weights, extra = method_weights(case, garment, settings, body_surface)
+    facing = facing_the_body(garment.points, garment.faces, b.points, b.faces)
     quality = {m: ev.garment_quality(garment.points, garment.faces, weights.get(m), b.points,
-                                     b.faces, b.weights, poses, truth=truth) for m in METHODS}
+                                     b.faces, b.weights, poses, truth=truth, facing=facing) for m in METHODS}
     row = {"case": case.name, "half": _bar.half_of(case.name), "garment": garment.path,
            "n_points": len(garment.points),
-           "methods": {m: {k: quality[m][k] for k in METRICS} for m in METHODS},
+           "methods": {m: {k: quality[m][k] for k in FIGURES} for m in METHODS},
            "available": {m: weights.get(m) is not None for m in METHODS}}
     row.update({k: v for k, v in extra.items() if k != "ours_status"})
     row["verdict"] = {k: {"ok": ok, "value": v, "limit": lim} for k, (ok, v, lim) in _bar.verdict(quality).items()}
@@ -188,6 +192,8 @@ def print_summary(rows, seconds):
     for r in rows:
         if not _bar.passes(r):
             failed = [k for k, v in r["verdict"].items() if v["ok"] is False]
+            if _bar.misses_follow_only_facing_away(r):
+                failed[failed.index("follow")] = "follow (only where it faces away from the body)"
             baselines = _bar.cleared_by(r)
             cleared = f" (cleared by {', '.join(baselines)})" if baselines else ""
             print(f"  below the bar: {r['case']} {r['garment']}: {', '.join(failed)}{cleared}")

@@ -173,6 +173,22 @@ def _row(**methods):
     return {"methods": q, "verdict": verdict}
 
 
+def test_a_follow_miss_only_where_the_garment_faces_away_from_the_body_is_told_apart():
+    bar = _bar_module()
+    def row(ours_facing, closest_facing):
+        r = _row(ours=_figures(0.2, 0.4, 0.020), closest=_figures(0.5, 1.0, 0.001), plain=_figures(0.2, 0.4, 0.030))
+        r["methods"]["ours"]["follow_facing"], r["methods"]["closest"]["follow_facing"] = ours_facing, closest_facing
+        return r
+    assert bar.misses_follow_only_facing_away(row(0.004, 0.001))
+    assert bar.misses_follow_only_facing_away(row(None, None))          # no near point faces the body
+    assert not bar.misses_follow_only_facing_away(row(0.020, 0.001))    # it misses where it faces the body too
+    no_figure = _row(ours=_figures(0.2, 0.4, 0.020), closest=_figures(0.5, 1.0, 0.001))
+    assert not bar.misses_follow_only_facing_away(no_figure)
+    followed = _row(ours=_figures(0.2, 0.4, 0.001), closest=_figures(0.5, 1.0, 0.001))
+    followed["methods"]["ours"]["follow_facing"] = 0.5
+    assert not bar.misses_follow_only_facing_away(followed)           # no follow miss to explain
+
+
 def test_the_bar_is_held_against_the_best_baseline_with_its_slack():
     bar = _bar_module()
     row = _row(ours=_figures(0.27, 0.55, 0.004), closest=_figures(0.50, 1.00, 0.002), plain=_figures(0.25, 0.50, 0.010))
@@ -232,4 +248,5 @@ def test_the_probe_table_tallies_what_quality_scores_under_each_probe(tmp_path, 
     assert list(tallies) == ["as they are", "sink 0.5"]  # the table's order, not the command line's
     assert tallies["sink 0.5"] == probe_table.tally(rows)
     assert tallies["sink 0.5"]["B"]["garments"] == 5 and tallies["sink 0.5"]["A"]["garments"] == 0
-    assert "| as they are | sink 0.5 | all |" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "| | as they are | sink 0.5 | all |" in printed and "| of them only facing away |" in printed
