@@ -35,6 +35,11 @@ _SETTING_FLAGS = (
     ("--smooth-steps", "smooth_steps", dict(type=int, metavar="N", help="smoothing sweeps")),
     ("--smooth-strength", "smooth_strength", dict(type=float, metavar="S",
      help="blend factor of one smoothing sweep, 0..1")),
+    ("--relax-reach", "relax_reach", dict(type=float, metavar="R",
+     help="relax the whole garment after smoothing: blends narrower than R x D widen toward it "
+          "(default 0: off; 1 is measured in docs/quality.md, at about twice the time)")),
+    ("--relax-contact-reach", "relax_contact_reach", dict(type=float, metavar="R",
+     help="the same reach for points in contact with the body")),
     ("--max-influences", "max_influences", dict(type=int, metavar="K",
      help="influences per point; 0 = the body's maximum")),
     ("--prune", "prune", dict(choices=PRUNE_MODES, help="how influences are cut to K")),

@@ -76,6 +76,16 @@ class TransferSettings:
     smooth_strength : float
         Blend factor of one sweep: w ← (1 − s)·w + s·mean(neighbours), at full
         strength from D off the body; it ramps in from ``contact_width`` × D.
+    relax_reach : float
+        After the sweeps, every weighted point is relaxed under the Dirichlet
+        energy, held to its swept weights by a spring: blends narrower than
+        ``relax_reach`` × D widen toward it (see :mod:`.core.relaxation`). This
+        applies from D off the body. 0 (the default) skips the step; 1 is the
+        value measured in docs/quality.md (less tearing on both halves, about
+        twice the time on a large garment).
+    relax_contact_reach : float
+        The same reach in contact (within ``contact_width`` × D), where the garment
+        must keep following the body; in between, its inverse square is linear.
 
     max_influences : int
         Influences kept per vertex; 0 means the body's own maximum.
@@ -117,6 +127,8 @@ class TransferSettings:
     inner_layers: bool = True
     smooth_steps: int = 5
     smooth_strength: float = 0.3
+    relax_reach: float = 0.0
+    relax_contact_reach: float = 0.1
     max_influences: int = 0
     prune: str = "smooth"
     dirichlet_weight: float = 300.0
@@ -133,6 +145,9 @@ class TransferSettings:
             (0 <= self.max_angle <= 180, "max_angle must be within [0, 180] degrees"),
             (self.smooth_steps >= 0, "smooth_steps must be >= 0"),
             (0 <= self.smooth_strength <= 1, "smooth_strength must be within [0, 1]"),
+            (self.relax_reach >= 0 and math.isfinite(self.relax_reach), "relax_reach must be a finite number >= 0"),
+            (0 < self.relax_contact_reach and (self.relax_reach == 0 or self.relax_contact_reach <= self.relax_reach),
+             "relax_contact_reach must be > 0 and at most relax_reach"),
             (self.max_influences >= 0, "max_influences must be >= 0"),
             (self.prune in PRUNE_MODES, f"prune must be one of {PRUNE_MODES}"),
             (self.dirichlet_weight >= 0, "dirichlet_weight must be >= 0"),

@@ -152,6 +152,14 @@ class Solve:
             self.W = set_rows(self.W, rows, sp.vstack([w for _, w in self.pending]).tocsr())
             self.pending = []
 
+    def inpainting_operator(self):
+        """The garment's :class:`.inpainting.InpaintingOperator`, built on first use."""
+        if not hasattr(self, "Q"):
+            started = time.perf_counter()
+            self.Q = inpainting.InpaintingOperator(self.V, self.F, self.settings.dirichlet_weight)
+            self.timings["laplacian"] = self.timings.get("laplacian", 0.0) + time.perf_counter() - started
+        return self.Q
+
     def solve(self, piece_ids):
         """Inpaint the unknown vertices of the given pieces."""
         self.flush()
@@ -159,14 +167,12 @@ class Solve:
         unknown = in_pieces & ~self.known
         if not unknown.any():
             return
-        if not hasattr(self, "Q"):  # built once, only for garments with something to inpaint
+        if not hasattr(self, "Q"):
             announce_stage("inpainting")
-            started = time.perf_counter()
-            self.Q = inpainting.InpaintingOperator(self.V, self.F, self.settings.dirichlet_weight)
-            self.timings["laplacian"] = time.perf_counter() - started
+        Q = self.inpainting_operator()
         self.regions.add(unknown)
         try:
-            X = inpainting.inpaint(self.Q, self.W, unknown, self.settings.solver, self.timings, self._prior())
+            X = inpainting.inpaint(Q, self.W, unknown, self.settings.solver, self.timings, self._prior())
         except ArithmeticError as exc:  # a region's system is singular: only broken geometry does that
             raise MeshError(f"the inpainting system of {int(unknown.sum())} points cannot be solved ({exc}); "
                             "look for collapsed or overlapping faces") from exc

@@ -1,7 +1,7 @@
 """The array front door: :func:`transfer_weights` and its :class:`TransferResult`.
 
 Stages: clean-up (weld, orient, one side of double-sided shells) → closest-point match →
-inner layers → anchors for unmatched pieces → inpainting → smoothing → influence limiting →
+inner layers → anchors for unmatched pieces → inpainting → smoothing → relaxation → influence limiting →
 back shells take their fronts' weights → back to the original points. The state of one
 garment's solve is :class:`.solve.Solve`.
 """
@@ -15,7 +15,7 @@ from scipy.spatial import cKDTree
 
 from ..errors import InputError
 from ..settings import DEFAULT_SETTINGS, TOLERANCES
-from . import cleanup, influences, islands, neighbourhood, smoothing
+from . import cleanup, influences, islands, neighbourhood, relaxation, smoothing
 from .matching import BodySurface
 from .results import IslandReport, TransferResult
 from .solve import Solve, announce_stage, set_rows
@@ -120,6 +120,7 @@ def transfer_weights(V_body, F_body, W_body, V_garment, F_garment, settings=None
     W = smoothing.smooth(state.W, state.F, region, settings.smooth_steps, state.smoothing_strength(),
                          adjacency_matrix=A)
     state.timings["smoothing"] = time.perf_counter() - t0
+    W = _relaxed(state, W)
     announce_stage("influences")
     t0 = time.perf_counter()
     W = influences.limit_influences(W, K, settings.prune)
@@ -130,6 +131,22 @@ def transfer_weights(V_body, F_body, W_body, V_garment, F_garment, settings=None
     state.timings["influences"] = time.perf_counter() - t0
     state.timings["total"] = time.perf_counter() - started
     return _result(state, W[rep], rep, region, K, D)
+
+
+def _relaxed(state, W):
+    """Every weighted point relaxed under the Dirichlet energy (:mod:`.relaxation`)."""
+    settings = state.settings
+    weighted = state.labels >= 0
+    if settings.relax_reach <= 0 or not weighted.any():
+        return W
+    announce_stage("relaxation")
+    t0 = time.perf_counter()
+    Q = state.inpainting_operator()
+    springs = relaxation.spring_stiffness(Q.mass, state.m["sq_dist"], state.D, settings.relax_reach,
+                                          settings.relax_contact_reach, settings.contact_width)
+    W = relaxation.relax(Q.L, W, weighted, springs, settings.solver, {})
+    state.timings["relaxation"] = time.perf_counter() - t0
+    return W
 
 
 def _repair_empty_rows(W, closest, K):
