@@ -65,6 +65,17 @@ def test_overwrite_alias_settings_flags_and_report(char, tmp_path, capsys):
     assert json.loads((tmp_path / "rd" / "report.json").read_text()) == data
 
 
+def test_the_relaxation_flag_binds_a_valid_garment(char, tmp_path):
+    path, c = char
+    out = tmp_path / "relaxed.usda"
+    report = tmp_path / "r.json"
+    assert main([str(path), "-o", str(out), "--relax-reach", "1", "--relax-contact-reach", "0.1",
+                 "--report", str(report), "--quiet"]) == 0
+    assert_verified(out, c.garments, c.skeleton)
+    g = json.loads(report.read_text())["garments"][0]
+    assert g["settings"]["relax_reach"] == 1.0 and g["sources"]["relax_reach"] == "cli"
+
+
 def test_dry_run_writes_nothing(char, tmp_path):
     path, _ = char
     before = snapshot(tmp_path)
