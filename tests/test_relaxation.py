@@ -39,7 +39,7 @@ def test_relaxing_a_region_equals_the_dense_screened_solve():
     got = relax(L, sp.csr_matrix(W), region, springs).toarray()
     assert np.allclose(got, expected, atol=1e-9)
     assert np.allclose(got.sum(axis=1), 1.0)             # L takes constants to zero
-    assert got.min() >= 0.0 and got.max() <= 1.0          # a maximum principle: no weight leaves [0, 1]
+    assert got.min() >= 0.0 and got.max() <= 1.0          # right triangles: a maximum principle holds
     assert np.array_equal(got[~region], W[~region])
 
 

@@ -16,8 +16,8 @@ its inverse square linear in between as the sweeps ramp in
 (:func:`.contact.smoothing_ramp`), so a garment on the body keeps following it. It is
 one more inpainting with a pull (:func:`.inpainting.inpaint`): one Cholesky
 factorisation per piece, of the 1-ring operator, solved for every joint the piece
-carries. That costs about as much again as the rest of the transfer on a large
-garment (docs/quality.md), so it is off unless asked for (``relax_reach`` > 0).
+carries. On a large garment that costs half as much again as the rest of the
+transfer, or more (docs/quality.md), so it is off unless asked for (``relax_reach`` > 0).
 """
 
 import numpy as np
@@ -70,7 +70,8 @@ def relax(L, W, region, springs, solver="auto", timings=None):
     -------
     (n,J) csr matrix
         ``W`` with the region's rows replaced; rows still sum to 1 (L takes
-        constants to zero), and no weight leaves [0, 1] (a maximum principle).
+        constants to zero). Where every cotangent weight is non-negative no weight
+        leaves [0, 1] (a maximum principle); elsewhere the influence limit clamps.
     """
     rows = np.flatnonzero(region)
     if rows.size == 0:
