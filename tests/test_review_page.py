@@ -7,6 +7,7 @@ import pytest
 
 from browser import Browser, find_chromium
 from test_batch import break_point, characters
+from usd_skin_transfer.batch import runner
 from usd_skin_transfer.cli import main
 
 pytest.importorskip("matplotlib")
@@ -25,7 +26,7 @@ def _numbers(texts):
     return [float(t) for t in texts if t]
 
 
-def test_review_page_loads_sorts_filters_and_shows_every_picture(tmp_path):
+def test_review_page_loads_sorts_filters_and_shows_every_picture(tmp_path, monkeypatch):
     stages = characters(tmp_path / "in", 3)
     break_point(stages[2])
     review = tmp_path / "review"
@@ -65,7 +66,9 @@ def test_review_page_loads_sorts_filters_and_shows_every_picture(tmp_path):
         os.makedirs(keep, exist_ok=True)
         shutil.copy(shot, os.path.join(keep, "review.png"))
 
-    # A rerun: up to date, no cluster; the earlier pictures still show.
+    # A rerun: up to date, no cluster; the earlier pictures still show. On a slow machine the
+    # look-ahead would hand the failed stage to a cluster, which draws its shirt again: pin it.
+    monkeypatch.setattr(runner, "CLUSTER_START_SECONDS", float("inf"))
     assert main(argv) == 1
     with Browser() as browser:
         browser.open(page.as_uri())
