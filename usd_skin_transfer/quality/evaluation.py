@@ -13,7 +13,7 @@ import numpy as np
 from . import baselines
 from .metrics import (
     DISTANCE_RATIO,
-    follow,
+    follows,
     matching_distance,
     stretch,
     unused_joints,
@@ -68,11 +68,11 @@ def garment_quality(garment_points=None, garment_faces=None, weights=None, body_
         return out
     D = matching_distance(garment_points) if D is None else D
     s = stretch(garment_points, garment_faces, weights, poses)
-    out.update(stretch_p99=s["p99"], stretch_p999=s["p999"], stretch=s,
-               follow=follow(garment_points, weights, body_points, body_faces, body_weights, poses, D))
+    subsets = (None,) if facing is None else (None, facing)
+    figures = follows(garment_points, weights, body_points, body_faces, body_weights, poses, D, subsets)
+    out.update(stretch_p99=s["p99"], stretch_p999=s["p999"], stretch=s, follow=figures[0])
     if facing is not None:
-        out["follow_facing"] = follow(garment_points, weights, body_points, body_faces, body_weights, poses, D,
-                                      among=facing)
+        out["follow_facing"] = figures[1]
     if truth is not None:
         e = weight_error(weights, truth, unused_joints(body_weights))
         out.update(error=e["mean_l1_half"], error_reliable=e["mean_l1_half_reliable"])

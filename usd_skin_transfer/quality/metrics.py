@@ -137,25 +137,49 @@ def follow(garment_points, garment_weights, body_points, body_faces, body_weight
         barycentrics on the posed body.  NaN when no point is near or values
         are non-finite.
     """
+    (value,) = follows(garment_points, garment_weights, body_points, body_faces, body_weights, poses, D, (among,))
+    return value
+
+
+def follows(garment_points, garment_weights, body_points, body_faces, body_weights, poses, D, subsets):
+    """:func:`follow` over several sets of points, posing the garment and the body once.
+
+    Parameters
+    ----------
+    garment_points, garment_weights, body_points, body_faces, body_weights, poses, D
+        As for :func:`follow`.
+    subsets : sequence of (n,) bool arrays or None
+        Each limits the near points as ``among`` does; None keeps them all.
+
+    Returns
+    -------
+    tuple of float
+        One :func:`follow` figure per subset.
+    """
     G = np.asarray(garment_points, dtype=np.float64)
     F = np.asarray(body_faces, dtype=np.int64)
     sqrD, tri, bary = reference_closest_point(body_points, F, G)
     dist = np.sqrt(np.maximum(sqrD, 0.0))
     near = dist <= 0.5 * D
-    if among is not None:
-        near &= np.asarray(among, dtype=bool)
-    if not near.any() or not poses:
-        return float("nan")
-    Wg = garment_weights[near] if sp.issparse(garment_weights) else np.asarray(garment_weights)[near]
-    tri, bary, rest = tri[near], bary[near], dist[near]
-    changes = []
-    for pose in poses:
-        g = lbs(G[near], Wg, pose.skinning_transforms)
+    kept = [near if among is None else near & np.asarray(among, dtype=bool) for among in subsets]
+    scored = np.any(kept, axis=0) if kept else np.zeros_like(near)
+    if not scored.any() or not poses:
+        return tuple(float("nan") for _ in kept)
+    Wg = garment_weights[scored] if sp.issparse(garment_weights) else np.asarray(garment_weights)[scored]
+    tri, bary, rest = tri[scored], bary[scored], dist[scored]
+    changes = np.empty((len(poses), int(scored.sum())))
+    for k, pose in enumerate(poses):
+        g = lbs(G[scored], Wg, pose.skinning_transforms)
         body = lbs(body_points, body_weights, pose.skinning_transforms)
         b = interpolate_barycentric(body, bary, tri, F)
-        changes.append(np.abs(np.linalg.norm(g - b, axis=1) - rest))
-    (p95,) = _percentiles(np.concatenate(changes), (95.0,))
-    return p95 / float(np.ptp(G, axis=0).max())
+        changes[k] = np.abs(np.linalg.norm(g - b, axis=1) - rest)
+    size = float(np.ptp(G, axis=0).max())
+    out = []
+    for mask in kept:
+        columns = mask[scored]
+        (p95,) = _percentiles(changes[:, columns].ravel(), (95.0,)) if columns.any() else (float("nan"),)
+        out.append(p95 / size)
+    return tuple(out)
 
 
 def facing_the_body(garment_points, garment_faces, body_points, body_faces, max_angle=FACING_ANGLE):
@@ -245,4 +269,5 @@ def matching_distance(garment_points, ratio=DISTANCE_RATIO):
     return ratio * float(np.linalg.norm(np.ptp(G, axis=0)))
 
 
-__all__ = ["facing_the_body", "follow", "lbs", "matching_distance", "stretch", "unused_joints", "weight_error"]
+__all__ = ["facing_the_body", "follow", "follows", "lbs", "matching_distance", "stretch", "unused_joints",
+           "weight_error"]
