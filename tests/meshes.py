@@ -3,6 +3,18 @@
 import numpy as np
 
 
+def flat_grid(n=9, size=1.0, z=0.0, origin=0.0):
+    """A flat (n*n, 3) grid in the xy plane at height z, from ``origin`` to ``origin + size``
+    on both axes, normals +z; (V, F)."""
+    x, y = np.meshgrid(np.linspace(origin, origin + size, n), np.linspace(origin, origin + size, n), indexing="ij")
+    V = np.column_stack([x.ravel(), y.ravel(), np.full(n * n, z)])
+    i, j = np.meshgrid(np.arange(n - 1), np.arange(n - 1), indexing="ij")
+    a = (i * n + j).ravel()
+    b, c, d = a + n, a + n + 1, a + 1
+    F = np.vstack([np.column_stack([a, b, c]), np.column_stack([a, c, d])]).astype(np.int64)
+    return V, F
+
+
 def grid_tube(n_around, n_along, radius, height, flare=0.0, y0=0.0, depth=0.8):
     """Open cylinder along +Y, optionally flaring outwards at the bottom.
 

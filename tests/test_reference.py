@@ -4,18 +4,8 @@ import igl
 import numpy as np
 import pytest
 
+from meshes import flat_grid
 from usd_skin_transfer.quality import reference as ref, reference_matching
-
-
-def grid(n=9, size=1.0, z=0.0):
-    """A flat (n*n, 3) grid in the xy plane at height z, normals +z; (V, F)."""
-    x, y = np.meshgrid(np.linspace(0, size, n), np.linspace(0, size, n), indexing="ij")
-    V = np.column_stack([x.ravel(), y.ravel(), np.full(n * n, z)])
-    i, j = np.meshgrid(np.arange(n - 1), np.arange(n - 1), indexing="ij")
-    a = (i * n + j).ravel()
-    b, c, d = a + n, a + n + 1, a + 1
-    F = np.vstack([np.column_stack([a, b, c]), np.column_stack([a, c, d])]).astype(np.int64)
-    return V, F
 
 
 def smooth_weights(V):
@@ -26,7 +16,7 @@ def smooth_weights(V):
 
 @pytest.fixture(scope="module")
 def body():
-    V, F = grid(11)
+    V, F = flat_grid(11)
     return V, F, smooth_weights(V)
 
 
@@ -38,14 +28,14 @@ def test_identical_garment_matches_everywhere_and_copies_weights(body):
 
 
 def test_distance_is_five_percent_of_garment_diagonal():
-    V, _ = grid(5, size=2.0)
+    V, _ = flat_grid(5, size=2.0)
     assert reference_matching.reference_distance(V) == pytest.approx(0.05 * np.sqrt(8.0))
 
 
 def test_far_patch_is_unmatched_and_inpainted_smoothly():
     # the body has a square hole; the flat garment covers it, so its vertices deep
     # in the hole are farther than D from the body (all normals agree).
-    V, F = grid(21)
+    V, F = flat_grid(21)
     centre = V[F].mean(axis=1)
     F_body = F[~((np.abs(centre[:, 0] - 0.5) < 0.25) & (np.abs(centre[:, 1] - 0.5) < 0.25))]
     W = np.column_stack([V[:, 0], 1 - V[:, 0]])            # a linear ramp and its complement
@@ -67,7 +57,7 @@ def test_far_patch_is_unmatched_and_inpainted_smoothly():
 def test_curved_identical_garment_loses_rows_whose_dot_rounds_above_one():
     # Faithful to the sample: no clipping, so identical normals whose normalised
     # dot product rounds to 1 + eps give a NaN angle and the row is unmatched.
-    V, F = grid(15)
+    V, F = flat_grid(15)
     V[:, 2] = 0.1 * np.sin(3 * V[:, 0]) * np.cos(2 * V[:, 1])
     matched, W_closest = reference_matching.reference_match(V, F, smooth_weights(V), V, F)
     sqrD, I, B = reference_matching.reference_closest_point(V, F, V)
@@ -153,7 +143,7 @@ def test_smooth_keeps_constant_weights_and_leaves_outside_alone(body):
 
 
 def test_interpolation_reproduces_vertex_values_at_corners():
-    V, F = grid(3)
+    V, F = flat_grid(3)
     A = np.arange(len(V) * 2, dtype=float).reshape(-1, 2)
     I = np.array([0, 0, 0])
     B = np.eye(3)

@@ -4,20 +4,16 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
+from meshes import flat_grid
 from usd_skin_transfer import TransferSettings, transfer_weights
 from usd_skin_transfer.core import laplacian
 from usd_skin_transfer.core.relaxation import relax, spring_stiffness
 from usd_skin_transfer.errors import SettingsError
 
 
-def grid(n, size=1.0, z=0.0):
-    """An n×n grid of points in the plane z, (n²,3), and its triangles, normals +z."""
-    x = np.linspace(-size / 2, size / 2, n)
-    X, Y = np.meshgrid(x, x, indexing="ij")
-    V = np.column_stack([X.ravel(), Y.ravel(), np.full(n * n, z)])
-    idx = np.arange(n * n).reshape(n, n)
-    a, b, c, d = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel()
-    return V, np.vstack([np.column_stack([a, b, d]), np.column_stack([a, d, c])])
+def grid(n, size=1.0):
+    """:func:`meshes.flat_grid` centred on the origin."""
+    return flat_grid(n, size, origin=-size / 2)
 
 
 def random_weights(n, J, seed=0):
