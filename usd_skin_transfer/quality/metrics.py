@@ -57,14 +57,17 @@ def lbs(points, weights, skinning_transforms):
     (n, 3) float64 array
         ``p'_i = Σ_j w_ij · ([p_i, 1] · X_j)[:3]``.
     """
-    W = sp.coo_matrix(weights)
-    X = np.asarray(skinning_transforms, dtype=np.float64)
-    rows, cols, vals = W.row, W.col, W.data
+    X = np.asarray(skinning_transforms, dtype=np.float64)[:, :, :3]
     Ph = _homogeneous(points)
-    moved = np.einsum("ni,nik->nk", Ph[rows], X[cols][:, :, :3])
-    out = np.zeros((len(Ph), 3))
-    np.add.at(out, rows, vals[:, None] * moved)
-    return out
+    if not sp.issparse(weights):  # every point under every joint: one matrix product
+        moved = (Ph @ X.transpose(1, 0, 2).reshape(4, -1)).reshape(len(Ph), len(X), 3)
+        return np.einsum("nj,njk->nk", np.asarray(weights, dtype=np.float64), moved)
+    W = sp.csr_matrix(weights)
+    rows = np.repeat(np.arange(W.shape[0]), np.diff(W.indptr))
+    moved = np.einsum("ni,nik->nk", Ph[rows], X[W.indices])  # each point under each of its joints
+    # Each point's weighted sum as one sparse product (np.add.at is several times slower).
+    blend = sp.csr_matrix((W.data, np.arange(W.nnz), W.indptr), shape=(W.shape[0], W.nnz))
+    return blend @ moved
 
 
 def stretch(points, faces, weights, poses):
