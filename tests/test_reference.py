@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from meshes import flat_grid
+from usd_skin_transfer.core.native import jit
 from usd_skin_transfer.quality import reference as ref, reference_matching
 
 
@@ -140,6 +141,23 @@ def test_smooth_keeps_constant_weights_and_leaves_outside_alone(body):
     region = V[:, 0] < 0.5
     out = ref.reference_smooth(F, W, region, steps=10)
     np.testing.assert_allclose(out, W, atol=1e-15)
+
+
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "uncompiled"])
+def test_smoothing_loop_equals_the_numpy_loop_to_the_last_bit(monkeypatch, compiled):
+    V, F = flat_grid(9)
+    adjacency = igl.adjacency_list(F) + [[]]    # and a point in no face: scaled by 1 - alpha
+    W = np.random.default_rng(3).random((len(adjacency), 4))
+    region = np.random.default_rng(4).random(len(adjacency)) < 0.6
+    region[-1] = True
+    monkeypatch.setattr(jit.THRESHOLDS, "reference_sweep_rows", 10**12)
+    expected = ref.reference_smooth(None, W, region, steps=3, alpha=0.2, adjacency=adjacency)
+    monkeypatch.setattr(jit.THRESHOLDS, "reference_sweep_rows", 0)
+    if not compiled:
+        monkeypatch.setattr(jit, "compiled", lambda kernel: kernel)
+    out = ref.reference_smooth(None, W, region, steps=3, alpha=0.2, adjacency=adjacency)
+    np.testing.assert_array_equal(out, expected)
+    assert out[-1, 0] == pytest.approx(0.8 ** 3 * W[-1, 0])   # three sweeps
 
 
 def test_interpolation_reproduces_vertex_values_at_corners():

@@ -20,7 +20,8 @@ that change the output:
 * smoothing: ``steps`` in-place Gauss-Seidel sweeps in vertex-index order,
   ``w_i <- (1 - alpha) w_i + alpha * mean(w_j, j in 1-ring)``.
 
-It is written to be obviously correct, not fast (per-vertex Python loops); the
+It is written to be obviously correct, not fast (per-vertex Python loops; on real
+garments the smoothing runs the same loop compiled, :mod:`.reference_loops`); the
 production path lives in :mod:`usd_skin_transfer.core.transfer` and is checked
 against these functions stage by stage.  No influence limiting and no
 renormalisation happen here.  The matching stage lives in
@@ -31,6 +32,8 @@ import igl
 import numpy as np
 import scipy.sparse as sp
 
+from ..core.native import jit
+from . import reference_loops
 from .reference_matching import (
     ANGLE_DEGREES,
     DISTANCE_RATIO,
@@ -170,6 +173,11 @@ def reference_smooth(F_garment, W, region, steps=SMOOTH_STEPS, alpha=SMOOTH_ALPH
         adjacency = igl.adjacency_list(np.ascontiguousarray(F_garment, dtype=np.int64))
     Ws = as_dense(W).copy()
     order = np.flatnonzero(np.asarray(region, dtype=bool))
+    if order.size * steps >= jit.THRESHOLDS.reference_sweep_rows:
+        indptr = np.concatenate([[0], np.cumsum([len(ring) for ring in adjacency])]).astype(np.int64)
+        indices = np.fromiter((j for ring in adjacency for j in ring), dtype=np.int64, count=indptr[-1])
+        jit.compiled(reference_loops.gauss_seidel_sweeps)(Ws, order, indptr, indices, steps, float(alpha))
+        return Ws
     rings = [np.asarray(adjacency[i], dtype=np.int64) for i in order]
     for _ in range(steps):
         for i, ring in zip(order, rings):

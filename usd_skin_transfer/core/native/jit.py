@@ -80,6 +80,9 @@ class Thresholds:
     #: Below this many (rows × joints) cells the sweeps are one scipy sparse
     #: product each, cheaper than loading numba.
     sweep_cells: int = 2_000_000
+    #: Rows × sweeps from which the plain method's Gauss-Seidel smoothing (a baseline)
+    #: runs compiled: its numpy loop costs about 10 µs a row, numba's load 0.5 s once.
+    reference_sweep_rows: int = 20_000
 
 
 THRESHOLDS = Thresholds()
