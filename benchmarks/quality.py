@@ -51,6 +51,7 @@ from usd_skin_transfer.quality import baselines, evaluation as ev  # noqa: E402
 from usd_skin_transfer.quality.body_axes import body_frame  # noqa: E402
 from usd_skin_transfer.quality.metrics import facing_the_body  # noqa: E402
 from usd_skin_transfer.quality.poses import test_poses  # noqa: E402
+from usd_skin_transfer.quality.reference_matching import reference_closest_point  # noqa: E402
 from usd_skin_transfer.quality.skeleton_roles import find_roles  # noqa: E402
 
 METHODS = ("ours", "closest", "plain", "anchored", "author")
@@ -61,7 +62,7 @@ FIGURES = (*METRICS, "follow_facing")
 log = logging.getLogger("quality")
 
 
-def method_weights(case, garment, settings, body_surface):
+def method_weights(case, garment, settings, body_surface, closest):
     """Weights of every method for one garment (None where one failed), and what ours did."""
     b = case.body
     weights, extra = {}, {}
@@ -76,7 +77,7 @@ def method_weights(case, garment, settings, body_surface):
         extra["ours_failure"] = f"{type(exc).__name__}: {exc}"
         K = int(np.diff(b.weights.tocsr().indptr).max())
     extra["ours_seconds"] = time.perf_counter() - t0
-    weights["closest"] = baselines.closest_point_weights(garment.points, b.points, b.faces, b.weights)
+    weights["closest"] = baselines.closest_point_weights(garment.points, b.points, b.faces, b.weights, closest)
     weights["plain"], info = baselines.plain_method_weights(garment.points, garment.faces,
                                                             b.points, b.faces, b.weights)
     extra["plain_failure"] = info["failure"]
@@ -93,10 +94,12 @@ def garment_row(case, garment, poses, settings, body_surface):
     """Weights of every method for one garment, scored; a JSON-ready dict."""
     b = case.body
     truth = case.truth.get(garment.path)
-    weights, extra = method_weights(case, garment, settings, body_surface)
-    facing = facing_the_body(garment.points, garment.faces, b.points, b.faces)
+    closest = reference_closest_point(b.points, b.faces, garment.points)  # one query for every method
+    weights, extra = method_weights(case, garment, settings, body_surface, closest)
+    facing = facing_the_body(garment.points, garment.faces, b.points, b.faces, closest=closest)
     quality = {m: ev.garment_quality(garment.points, garment.faces, weights.get(m), b.points,
-                                     b.faces, b.weights, poses, truth=truth, facing=facing) for m in METHODS}
+                                     b.faces, b.weights, poses, truth=truth, facing=facing, closest=closest)
+               for m in METHODS}
     row = {"case": case.name, "half": _bar.half_of(case.name), "garment": garment.path,
            "n_points": len(garment.points),
            "methods": {m: {k: quality[m][k] for k in FIGURES} for m in METHODS},

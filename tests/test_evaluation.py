@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from usd_skin_transfer.quality import baselines, evaluation as ev, metrics
+from usd_skin_transfer.quality import baselines, evaluation as ev, metrics, reference_matching
 from usd_skin_transfer.quality.body_axes import rotation_about
 from usd_skin_transfer.quality.poses import Pose
 
@@ -87,6 +87,29 @@ def test_follow_among_some_points_scores_only_those():
     assert metrics.follow(G, rigid, P, F, W, poses, D, among=upper) == pytest.approx(0.0, abs=1e-9)
     assert metrics.follow(G, rigid, P, F, W, poses, D, among=~upper) > 0.05
     assert np.isnan(metrics.follow(G, rigid, P, F, W, poses, D, among=np.zeros(len(G), bool)))
+
+
+def test_one_closest_point_query_serves_every_figure(monkeypatch):
+    P, F, W, poses = bent_limb()
+    G = P * np.array([1.02, 1.0, 1.02])
+    rigid = np.zeros_like(W)
+    rigid[:, 0] = 1.0
+    D = metrics.matching_distance(G)
+    facing = metrics.facing_the_body(G, F, P, F)
+    expected = (metrics.follows(G, rigid, P, F, W, poses, D, (None, facing)), facing,
+                baselines.closest_point_weights(G, P, F, W), ev.garment_quality(G, F, rigid, P, F, W, poses))
+    closest = reference_matching.reference_closest_point(P, F, G)
+
+    def no_second_query(*args):
+        raise AssertionError("the closest points were found again")
+
+    for module in (metrics, reference_matching):
+        monkeypatch.setattr(module, "reference_closest_point", no_second_query)
+    assert metrics.follows(G, rigid, P, F, W, poses, D, (None, facing), closest) == expected[0]
+    np.testing.assert_array_equal(metrics.facing_the_body(G, F, P, F, closest=closest), expected[1])
+    np.testing.assert_array_equal(baselines.closest_point_weights(G, P, F, W, closest), expected[2])
+    shared = ev.garment_quality(G, F, rigid, P, F, W, poses, closest=closest)
+    assert (shared["follow"], shared["stretch_p999"]) == (expected[3]["follow"], expected[3]["stretch_p999"])
 
 
 def test_offset_body_with_body_weights_scores_like_the_body():

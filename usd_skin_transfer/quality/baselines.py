@@ -27,7 +27,7 @@ ANCHOR_FRACTION = 0.2
 log = logging.getLogger(__name__)
 
 
-def closest_point_weights(garment_points, body_points, body_faces, body_weights):
+def closest_point_weights(garment_points, body_points, body_faces, body_weights, closest=None):
     """Baseline: copy the body's weights at the closest body surface point.
 
     Parameters
@@ -36,6 +36,9 @@ def closest_point_weights(garment_points, body_points, body_faces, body_weights)
     body_points : (nb, 3) float array
     body_faces : (mb, 3) int array
     body_weights : (nb, J) float array or scipy sparse
+    closest : tuple, optional
+        The closest body points, as :func:`.reference_matching.reference_closest_point`
+        gives them (found here when not given).
 
     Returns
     -------
@@ -43,7 +46,8 @@ def closest_point_weights(garment_points, body_points, body_faces, body_weights)
         Barycentric blend of the closest triangle's vertex weights.
     """
     F = np.asarray(body_faces, dtype=np.int64)
-    _, tri, bary = reference_matching.reference_closest_point(body_points, F, garment_points)
+    _, tri, bary = (reference_matching.reference_closest_point(body_points, F, garment_points)
+                    if closest is None else closest)
     return reference_matching.interpolate_barycentric(body_weights, bary, tri, F)
 
 

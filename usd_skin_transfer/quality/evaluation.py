@@ -19,13 +19,14 @@ from .metrics import (
     unused_joints,
     weight_error,
 )
+from .reference_matching import reference_closest_point
 
 log = logging.getLogger(__name__)
 
 
 def garment_quality(garment_points=None, garment_faces=None, weights=None, body_points=None,
-                    body_faces=None, body_weights=None, poses=None, truth=None, D=None, facing=None, *,
-                    skeleton=None, body=None, garment=None, result=None, settings=None):
+                    body_faces=None, body_weights=None, poses=None, truth=None, D=None, facing=None,
+                    closest=None, *, skeleton=None, body=None, garment=None, result=None, settings=None):
     """All metrics of one garment's weights.
 
     Two call forms: numpy arrays (below), or the pipeline's keyword form
@@ -51,6 +52,9 @@ def garment_quality(garment_points=None, garment_faces=None, weights=None, body_
     facing : (n,) bool array, optional
         The points that face the body (:func:`.metrics.facing_the_body`); adds
         ``follow_facing``, the follow over only those.
+    closest : tuple, optional
+        The garment points' closest body points (:func:`.metrics.follows`), shared by
+        every method scored on the garment.
 
     Returns
     -------
@@ -69,7 +73,7 @@ def garment_quality(garment_points=None, garment_faces=None, weights=None, body_
     D = matching_distance(garment_points) if D is None else D
     s = stretch(garment_points, garment_faces, weights, poses)
     subsets = (None,) if facing is None else (None, facing)
-    figures = follows(garment_points, weights, body_points, body_faces, body_weights, poses, D, subsets)
+    figures = follows(garment_points, weights, body_points, body_faces, body_weights, poses, D, subsets, closest)
     out.update(stretch_p99=s["p99"], stretch_p999=s["p999"], stretch=s, follow=figures[0])
     if facing is not None:
         out["follow_facing"] = figures[1]
@@ -170,13 +174,6 @@ def pipeline_quality(skeleton, body, garment, result, settings=None, truth=None)
                                                         f"for {len(garment.points)} points"))
         keys += ("error", "error_reliable")
 
-    def numbers(W):
-        q = garment_quality(garment.points, garment.triangles, W, body.points, body.triangles,
-                            body.weights, poses, D=D, truth=truth)
-        out = {k: (q[k] if q.get(k) is not None and np.isfinite(q[k]) else None) for k in keys}
-        why = {k: _why_missing(k, q.get(k)) for k in keys if out[k] is None}
-        return dict(out, why_missing=why) if why else out
-
     out = {"poses": [p.name for p in poses]}
     missing = missing_roles(skeleton.joints, skeleton.parents)[0]
     if missing:
@@ -185,10 +182,19 @@ def pipeline_quality(skeleton, body, garment, result, settings=None, truth=None)
         out["unscored"] = (missing_roles_message(skeleton.joints, skeleton.parents)
                            or "no test pose can be built for this skeleton")
         return out
+    closest = reference_closest_point(body.points, body.triangles, garment.points)  # one query for every method
+
+    def numbers(W):
+        q = garment_quality(garment.points, garment.triangles, W, body.points, body.triangles,
+                            body.weights, poses, D=D, truth=truth, closest=closest)
+        out = {k: (q[k] if q.get(k) is not None and np.isfinite(q[k]) else None) for k in keys}
+        why = {k: _why_missing(k, q.get(k)) for k in keys if out[k] is None}
+        return dict(out, why_missing=why) if why else out
+
     out.update(numbers(result.weights))
     K = getattr(result, "max_influences", 0)
     out["closest_point"] = numbers(baselines.top_influences(baselines.closest_point_weights(
-        garment.points, body.points, body.triangles, body.weights), K))
+        garment.points, body.points, body.triangles, body.weights, closest), K))
     for key, method in (("plain", baselines.plain_method_weights), ("anchored", baselines.anchored_plain_weights)):
         W, info = method(garment.points, garment.triangles, body.points, body.triangles, body.weights)
         out[key] = numbers(baselines.top_influences(W, K)) if W is not None else {"failure": info["failure"]}

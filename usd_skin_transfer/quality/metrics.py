@@ -144,7 +144,8 @@ def follow(garment_points, garment_weights, body_points, body_faces, body_weight
     return value
 
 
-def follows(garment_points, garment_weights, body_points, body_faces, body_weights, poses, D, subsets):
+def follows(garment_points, garment_weights, body_points, body_faces, body_weights, poses, D, subsets,
+            closest=None):
     """:func:`follow` over several sets of points, posing the garment and the body once.
 
     Parameters
@@ -153,6 +154,10 @@ def follows(garment_points, garment_weights, body_points, body_faces, body_weigh
         As for :func:`follow`.
     subsets : sequence of (n,) bool arrays or None
         Each limits the near points as ``among`` does; None keeps them all.
+    closest : tuple, optional
+        The garment points' closest body points, as
+        :func:`.reference_matching.reference_closest_point` gives them (found here
+        when not given): every method scored on one garment shares them.
 
     Returns
     -------
@@ -161,7 +166,7 @@ def follows(garment_points, garment_weights, body_points, body_faces, body_weigh
     """
     G = np.asarray(garment_points, dtype=np.float64)
     F = np.asarray(body_faces, dtype=np.int64)
-    sqrD, tri, bary = reference_closest_point(body_points, F, G)
+    sqrD, tri, bary = reference_closest_point(body_points, F, G) if closest is None else closest
     dist = np.sqrt(np.maximum(sqrD, 0.0))
     near = dist <= 0.5 * D
     kept = [near if among is None else near & np.asarray(among, dtype=bool) for among in subsets]
@@ -185,7 +190,7 @@ def follows(garment_points, garment_weights, body_points, body_faces, body_weigh
     return tuple(out)
 
 
-def facing_the_body(garment_points, garment_faces, body_points, body_faces, max_angle=FACING_ANGLE):
+def facing_the_body(garment_points, garment_faces, body_points, body_faces, max_angle=FACING_ANGLE, closest=None):
     """Garment points whose normal is within ``max_angle`` of the body's at their closest point.
 
     Parameters
@@ -196,6 +201,8 @@ def facing_the_body(garment_points, garment_faces, body_points, body_faces, max_
     body_faces : (mb, 3) int array
     max_angle : float
         Degrees.
+    closest : tuple, optional
+        As for :func:`follows`.
 
     Returns
     -------
@@ -204,7 +211,7 @@ def facing_the_body(garment_points, garment_faces, body_points, body_faces, max_
     """
     G = np.asarray(garment_points, dtype=np.float64)
     Vb, Fb = np.asarray(body_points, dtype=np.float64), np.asarray(body_faces, dtype=np.int64)
-    _, tri, _ = reference_closest_point(Vb, Fb, G)
+    _, tri, _ = reference_closest_point(Vb, Fb, G) if closest is None else closest
     body_normals = face_normals(Vb, Fb)
     body_normals /= np.maximum(np.linalg.norm(body_normals, axis=1, keepdims=True), 1e-300)
     cosine = np.einsum("ij,ij->i", vertex_normals(G, np.asarray(garment_faces, dtype=np.int64)), body_normals[tri])
