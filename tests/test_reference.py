@@ -150,8 +150,10 @@ def test_smoothing_loop_equals_the_numpy_loop_to_the_last_bit(monkeypatch, compi
     W = np.random.default_rng(3).random((len(adjacency), 4))
     region = np.random.default_rng(4).random(len(adjacency)) < 0.6
     region[-1] = True
-    monkeypatch.setattr(jit.THRESHOLDS, "reference_sweep_rows", 10**12)
-    expected = ref.reference_smooth(None, W, region, steps=3, alpha=0.2, adjacency=adjacency)
+    with monkeypatch.context() as numpy_loop:
+        numpy_loop.setattr(jit.THRESHOLDS, "reference_sweep_rows", 10**12)
+        numpy_loop.setattr(jit, "numba_loaded", lambda: False)
+        expected = ref.reference_smooth(None, W, region, steps=3, alpha=0.2, adjacency=adjacency)
     monkeypatch.setattr(jit.THRESHOLDS, "reference_sweep_rows", 0)
     if not compiled:
         monkeypatch.setattr(jit, "compiled", lambda kernel: kernel)

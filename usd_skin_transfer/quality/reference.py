@@ -173,7 +173,7 @@ def reference_smooth(F_garment, W, region, steps=SMOOTH_STEPS, alpha=SMOOTH_ALPH
         adjacency = igl.adjacency_list(np.ascontiguousarray(F_garment, dtype=np.int64))
     Ws = as_dense(W).copy()
     order = np.flatnonzero(np.asarray(region, dtype=bool))
-    if order.size * steps >= jit.THRESHOLDS.reference_sweep_rows:
+    if jit.numba_loaded() or order.size * steps >= jit.THRESHOLDS.reference_sweep_rows:
         indptr = np.concatenate([[0], np.cumsum([len(ring) for ring in adjacency])]).astype(np.int64)
         indices = np.fromiter((j for ring in adjacency for j in ring), dtype=np.int64, count=indptr[-1])
         jit.compiled(reference_loops.gauss_seidel_sweeps)(Ws, order, indptr, indices, steps, float(alpha))

@@ -81,7 +81,8 @@ class Thresholds:
     #: product each, cheaper than loading numba.
     sweep_cells: int = 2_000_000
     #: Rows × sweeps from which the plain method's Gauss-Seidel smoothing (a baseline)
-    #: runs compiled: its numpy loop costs about 10 µs a row, numba's load 0.5 s once.
+    #: loads numba and runs compiled (once loaded, it always does): its numpy loop costs
+    #: about 10 µs a row, numba's load 0.5 s once.
     reference_sweep_rows: int = 20_000
 
 
