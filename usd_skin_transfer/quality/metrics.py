@@ -175,11 +175,15 @@ def follows(garment_points, garment_weights, body_points, body_faces, body_weigh
         return tuple(float("nan") for _ in kept)
     Wg = garment_weights[scored] if sp.issparse(garment_weights) else np.asarray(garment_weights)[scored]
     tri, bary, rest = tri[scored], bary[scored], dist[scored]
+    # Only the corners of the triangles beneath the scored points are posed, not the whole body.
+    corners, local = np.unique(F[tri], return_inverse=True)
+    local = local.reshape(len(tri), 3)
+    Vb = np.asarray(body_points, dtype=np.float64)[corners]
+    Wb = body_weights[corners] if sp.issparse(body_weights) else np.asarray(body_weights)[corners]
     changes = np.empty((len(poses), int(scored.sum())))
     for k, pose in enumerate(poses):
         g = lbs(G[scored], Wg, pose.skinning_transforms)
-        body = lbs(body_points, body_weights, pose.skinning_transforms)
-        b = interpolate_barycentric(body, bary, tri, F)
+        b = interpolate_barycentric(lbs(Vb, Wb, pose.skinning_transforms), bary, np.arange(len(tri)), local)
         changes[k] = np.abs(np.linalg.norm(g - b, axis=1) - rest)
     size = float(np.ptp(G, axis=0).max())
     out = []
