@@ -51,7 +51,9 @@ def test_lbs_matches_a_hand_computation():
     assert np.allclose(metrics.lbs(p, sp.csr_matrix(w), X), expected)
 
 
-def test_lbs_dense_and_sparse_agree():
+@pytest.mark.parametrize("block_rows", [32_768, 7])
+def test_lbs_dense_and_sparse_agree(monkeypatch, block_rows):
+    monkeypatch.setattr(metrics, "_LBS_BLOCK_ROWS", block_rows)   # 7: dense rows posed in many blocks
     P, F, W, poses = bent_limb()
     X = poses[0].skinning_transforms
     assert np.allclose(metrics.lbs(P, W, X), metrics.lbs(P, sp.csr_matrix(W), X))

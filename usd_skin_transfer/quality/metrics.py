@@ -32,6 +32,8 @@ DISTANCE_RATIO = 0.05
 FACING_ANGLE = 30.0
 #: Truth rows putting at least this much on joints the body never uses are unreliable.
 UNRELIABLE_MASS = 0.05
+#: Rows posed at once with dense weights: each holds every joint's transform of the point (J × 3 floats).
+_LBS_BLOCK_ROWS = 32_768
 
 
 def _homogeneous(points):
@@ -59,9 +61,14 @@ def lbs(points, weights, skinning_transforms):
     """
     X = np.asarray(skinning_transforms, dtype=np.float64)[:, :, :3]
     Ph = _homogeneous(points)
-    if not sp.issparse(weights):  # every point under every joint: one matrix product
-        moved = (Ph @ X.transpose(1, 0, 2).reshape(4, -1)).reshape(len(Ph), len(X), 3)
-        return np.einsum("nj,njk->nk", np.asarray(weights, dtype=np.float64), moved)
+    if not sp.issparse(weights):  # every point under every joint: one matrix product per block of rows
+        W, every_joint = np.asarray(weights, dtype=np.float64), X.transpose(1, 0, 2).reshape(4, -1)
+        out = np.empty((len(Ph), 3))
+        for start in range(0, len(Ph), _LBS_BLOCK_ROWS):
+            block = slice(start, start + _LBS_BLOCK_ROWS)
+            moved = (Ph[block] @ every_joint).reshape(-1, len(X), 3)
+            out[block] = np.einsum("nj,njk->nk", W[block], moved)
+        return out
     W = sp.csr_matrix(weights)
     rows = np.repeat(np.arange(W.shape[0]), np.diff(W.indptr))
     moved = np.einsum("ni,nik->nk", Ph[rows], X[W.indices])  # each point under each of its joints
