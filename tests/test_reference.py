@@ -150,16 +150,27 @@ def test_smoothing_loop_equals_the_numpy_loop_to_the_last_bit(monkeypatch, compi
     W = np.random.default_rng(3).random((len(adjacency), 4))
     region = np.random.default_rng(4).random(len(adjacency)) < 0.6
     region[-1] = True
-    with monkeypatch.context() as numpy_loop:
-        numpy_loop.setattr(jit.THRESHOLDS, "reference_sweep_rows", 10**12)
-        numpy_loop.setattr(jit, "numba_loaded", lambda: False)
-        expected = ref.reference_smooth(None, W, region, steps=3, alpha=0.2, adjacency=adjacency)
+    expected = ref.reference_smooth(None, W, region, steps=3, alpha=0.2, adjacency=adjacency)  # the sample's loop
     monkeypatch.setattr(jit.THRESHOLDS, "reference_sweep_rows", 0)
     if not compiled:
         monkeypatch.setattr(jit, "compiled", lambda kernel: kernel)
-    out = ref.reference_smooth(None, W, region, steps=3, alpha=0.2, adjacency=adjacency)
+    out = ref.reference_smooth(None, W, region, steps=3, alpha=0.2, adjacency=adjacency, compiled=True)
     np.testing.assert_array_equal(out, expected)
     assert out[-1, 0] == pytest.approx(0.8 ** 3 * W[-1, 0])   # three sweeps
+
+
+def test_the_plain_method_smooths_in_python_unless_asked(monkeypatch, body):
+    # benchmarks/speed.py times the authors' sample, Python loops and all.
+    def no_compiling(kernel):
+        raise AssertionError("compiled without being asked")
+
+    monkeypatch.setattr(jit.THRESHOLDS, "reference_sweep_rows", 0)
+    monkeypatch.setattr(jit, "compiled", no_compiling)
+    V, F, W = body
+    G = V.copy()
+    G[V[:, 0] > 0.5, 2] += 0.5                          # half the garment off the body: inpainted, smoothed
+    _, matched = ref.reference_transfer(V, F, W, G, F)
+    assert 0 < matched.sum() < len(G)
 
 
 def test_interpolation_reproduces_vertex_values_at_corners():

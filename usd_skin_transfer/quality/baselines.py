@@ -76,7 +76,7 @@ def plain_method_weights(garment_points, garment_faces, body_points, body_faces,
     """
     try:
         W, matched = reference.reference_transfer(body_points, body_faces, body_weights,
-                                                  garment_points, garment_faces)
+                                                  garment_points, garment_faces, compiled=True)
     except Exception as exc:  # noqa: BLE001 - a baseline failing is a result, not an error
         log.info("plain method failed: %s", exc)
         return None, {"matched": None, "failure": f"{type(exc).__name__}: {exc}"}
@@ -138,7 +138,7 @@ def anchored_plain_weights(garment_points, garment_faces, body_points, body_face
         W = reference.reference_inpaint(V_used, F_used, W_closest[used], matched)
         region = reference.reference_smoothing_region(V_used, F_used, matched, D)
         W_all, matched_all = W_closest.copy(), ~used
-        W_all[used], matched_all[used] = reference.reference_smooth(F_used, W, region), matched
+        W_all[used], matched_all[used] = reference.reference_smooth(F_used, W, region, compiled=True), matched
     except Exception as exc:  # noqa: BLE001 - a baseline failing is a result, not an error
         log.info("anchored plain method failed: %s", exc)
         return None, {"matched": None, "failure": f"{type(exc).__name__}: {exc}"}

@@ -20,12 +20,12 @@ that change the output:
 * smoothing: ``steps`` in-place Gauss-Seidel sweeps in vertex-index order,
   ``w_i <- (1 - alpha) w_i + alpha * mean(w_j, j in 1-ring)``.
 
-It is written to be obviously correct, not fast (per-vertex Python loops; on real
-garments the smoothing runs the same loop compiled, :mod:`.reference_loops`); the
-production path lives in :mod:`usd_skin_transfer.core.transfer` and is checked
-against these functions stage by stage.  No influence limiting and no
-renormalisation happen here.  The matching stage lives in
-:mod:`.reference_matching`.
+It is written to be obviously correct, not fast (per-vertex Python loops; the quality
+baselines run the smoothing's loop compiled, :mod:`.reference_loops`, while
+``benchmarks/speed.py`` times the sample's Python); the production path lives in
+:mod:`usd_skin_transfer.core.transfer` and is checked against these functions stage by
+stage.  No influence limiting and no renormalisation happen here.  The matching stage
+lives in :mod:`.reference_matching`.
 """
 
 import igl
@@ -143,7 +143,8 @@ def reference_smoothing_region(V_garment, F_garment, matched, distance=None, adj
     return region
 
 
-def reference_smooth(F_garment, W, region, steps=SMOOTH_STEPS, alpha=SMOOTH_ALPHA, adjacency=None):
+def reference_smooth(F_garment, W, region, steps=SMOOTH_STEPS, alpha=SMOOTH_ALPHA, adjacency=None, *,
+                     compiled=False):
     """The sample's smoothing: in-place Gauss-Seidel sweeps in vertex-index order.
 
     Parameters
@@ -160,6 +161,10 @@ def reference_smooth(F_garment, W, region, steps=SMOOTH_STEPS, alpha=SMOOTH_ALPH
         Blend factor.
     adjacency : list of lists, optional
         ``igl.adjacency_list(F_garment)``, if already computed.
+    compiled : bool
+        Run the same loop compiled (:mod:`.reference_loops`, equal to the last bit)
+        on regions large enough to pay numba's load. Off, the sweeps run in Python
+        as in the authors' sample, which ``benchmarks/speed.py`` times.
 
     Returns
     -------
@@ -173,7 +178,7 @@ def reference_smooth(F_garment, W, region, steps=SMOOTH_STEPS, alpha=SMOOTH_ALPH
         adjacency = igl.adjacency_list(np.ascontiguousarray(F_garment, dtype=np.int64))
     Ws = as_dense(W).copy()
     order = np.flatnonzero(np.asarray(region, dtype=bool))
-    if jit.numba_loaded() or order.size * steps >= jit.THRESHOLDS.reference_sweep_rows:
+    if compiled and (jit.numba_loaded() or order.size * steps >= jit.THRESHOLDS.reference_sweep_rows):
         indptr = np.concatenate([[0], np.cumsum([len(ring) for ring in adjacency])]).astype(np.int64)
         indices = np.fromiter((j for ring in adjacency for j in ring), dtype=np.int64, count=indptr[-1])
         jit.compiled(reference_loops.gauss_seidel_sweeps)(Ws, order, indptr, indices, steps, float(alpha))
@@ -190,7 +195,7 @@ def reference_smooth(F_garment, W, region, steps=SMOOTH_STEPS, alpha=SMOOTH_ALPH
 
 def reference_transfer(V_body, F_body, W_body, V_garment, F_garment, *,
                        distance_ratio=DISTANCE_RATIO, max_angle=ANGLE_DEGREES,
-                       smooth_steps=SMOOTH_STEPS, smooth_alpha=SMOOTH_ALPHA):
+                       smooth_steps=SMOOTH_STEPS, smooth_alpha=SMOOTH_ALPHA, compiled=False):
     """The whole plain method: match, inpaint, smooth.
 
     Parameters
@@ -202,6 +207,8 @@ def reference_transfer(V_body, F_body, W_body, V_garment, F_garment, *,
     F_garment : (m, 3) int array
     distance_ratio, max_angle, smooth_steps, smooth_alpha
         The sample's parameters (defaults: 0.05, 30, 10, 0.2).
+    compiled : bool
+        As for :func:`reference_smooth`.
 
     Returns
     -------
@@ -216,7 +223,7 @@ def reference_transfer(V_body, F_body, W_body, V_garment, F_garment, *,
     if smooth_steps > 0:
         adjacency = igl.adjacency_list(np.ascontiguousarray(F_garment, dtype=np.int64))
         region = reference_smoothing_region(V_garment, F_garment, matched, D, adjacency)
-        W = reference_smooth(F_garment, W, region, smooth_steps, smooth_alpha, adjacency)
+        W = reference_smooth(F_garment, W, region, smooth_steps, smooth_alpha, adjacency, compiled=compiled)
     return W, matched
 
 
