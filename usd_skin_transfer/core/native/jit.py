@@ -83,7 +83,7 @@ class Thresholds:
     #: Rows × sweeps from which the plain method's Gauss-Seidel smoothing (a baseline)
     #: loads numba and runs compiled (once loaded, it always does): its numpy loop costs
     #: about 10 µs a row, numba's load 0.5 s once.
-    reference_sweep_rows: int = 20_000
+    reference_sweep_rows: int = 50_000
 
 
 THRESHOLDS = Thresholds()
