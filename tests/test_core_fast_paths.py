@@ -105,6 +105,26 @@ def test_smoothing_region_is_the_edge_path_ball_of_the_seeds():
     assert np.array_equal(region, dist <= 0.35)
 
 
+def _strip_with_edges_longer_than_D():
+    # Fixed points 0 and 2 on the left, inpainted 1 and 3 two units to the right: every
+    # edge across the seam is longer than D = 0.5, as on a coarse LOD.
+    V = np.array([[0.0, 0, 0], [2, 0, 0], [0, 1, 0], [2, 1, 0], [4, 0, 0], [4, 1, 0]])
+    F = np.array([[0, 1, 2], [1, 3, 2], [1, 4, 3], [4, 5, 3]])
+    inpainted = np.array([False, True, False, True, True, True])
+    return V, F, inpainted
+
+
+def test_the_seam_is_in_both_regions_however_long_its_edges():
+    V, F, inpainted = _strip_with_edges_longer_than_D()
+    A = neighbourhood.adjacency(F, len(V))
+    # The inpainted side of the seam (1, 3) is near the fixed points; 4 and 5, one long edge on, are not.
+    assert neighbourhood.near_fixed(V, A, inpainted, 0.5).tolist() == [False, True, False, True, False, False]
+    # The fixed side of the seam (0, 2) is in the smoothing region of the inpainted points.
+    assert neighbourhood.smoothing_region(V, F, inpainted, 0.5).all()
+    seeds = np.array([False, False, False, False, True, False])
+    assert neighbourhood.smoothing_region(V, F, seeds, 0.5).tolist() == [False, True, False, True, True, True]
+
+
 @pytest.mark.parametrize("mode", ["hard", "smooth"])
 def test_influence_limit_against_per_row_loop(mode):
     rng = np.random.default_rng(2)

@@ -237,8 +237,10 @@ def test_smoothing_region_equals_full_dijkstra():
     seeds = V[:, 1] < 0.3
     graph = sp.csr_matrix((lengths, A.indices, A.indptr), shape=A.shape)
     dist = sp.csgraph.dijkstra(graph, indices=np.flatnonzero(seeds), min_only=True)
+    ring = (A @ seeds.astype(float)) > 0
     for D in (0.02, 0.05, 0.2):
-        assert np.array_equal(neighbourhood.smoothing_region(V, F, seeds, D), seeds | (dist <= D))
+        assert np.array_equal(neighbourhood.smoothing_region(V, F, seeds, D), seeds | ring | (dist <= D))
+    assert (ring & (dist > 0.02)).any()  # the smallest D is shorter than some of the seeds' edges
 
 
 @pytest.mark.parametrize("background", [True, False])

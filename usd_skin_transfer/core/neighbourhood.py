@@ -52,7 +52,7 @@ def _sorted_unique(keys):
 
 
 def smoothing_region(V, F, seeds, max_distance, adjacency_matrix=None):
-    """Vertices within edge-path distance ``max_distance`` of any seed.
+    """Vertices within edge-path distance ``max_distance`` of any seed, and the seeds' 1-ring.
 
     Parameters
     ----------
@@ -76,12 +76,13 @@ def smoothing_region(V, F, seeds, max_distance, adjacency_matrix=None):
     # Zero-length edges (duplicated points) would be dropped as "no edge" by csgraph.
     graph = sp.csr_matrix((np.maximum(lengths, 1e-300), A.indices, A.indptr), shape=A.shape)
     dist = csgraph.dijkstra(graph, indices=np.flatnonzero(seeds), min_only=True, limit=max_distance)
-    region |= np.isfinite(dist)
+    # A seed's own ring is on the seam, however long its edges (a coarse LOD's can exceed D).
+    region |= np.isfinite(dist) | (A @ seeds.astype(np.float64) > 0)
     return region
 
 
 def near_fixed(V, A, inpainted, max_distance):
-    """Inpainted points within edge-path distance ``max_distance`` of a point that is not.
+    """Inpainted points within edge-path distance ``max_distance`` of a point that is not, or next to one.
 
     The shortest path from the fixed points to an inpainted one leaves the fixed
     set at a seam point (a fixed point next to an inpainted one) and then runs
@@ -110,7 +111,11 @@ def near_fixed(V, A, inpainted, max_distance):
     lengths = np.maximum(edge_lengths(V, A), 1e-300)[keep]  # zero-length edges must stay edges
     graph = sp.csr_matrix((lengths, (rows[keep], A.indices[keep])), shape=A.shape)
     dist = csgraph.dijkstra(graph, indices=np.flatnonzero(seam), min_only=True, limit=max_distance)
-    return inpainted & np.isfinite(dist)
+    # An inpainted point next to a fixed one lies on the seam, however long the edge
+    # between them (a coarse LOD's edges can be longer than D).
+    on_seam = np.zeros(A.shape[0], dtype=bool)
+    on_seam[A.indices[leaving]] = True
+    return inpainted & (np.isfinite(dist) | on_seam)
 
 
 def edge_lengths(V, A):
