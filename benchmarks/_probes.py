@@ -1,6 +1,7 @@
 """Probes for the benchmarks: each returns a case changed the way characters nobody tuned for differ.
 
-Denser meshes of the same surface (:func:`subdivided`), cloth seen from both sides
+Denser meshes of the same surface (:func:`subdivided`) and coarser ones, as a
+garment's LODs are (:func:`coarsened`), cloth seen from both sides
 (:func:`double_sided`, :func:`back_shelled`), garments exported inside out
 (:func:`inside_out`), a looser fit or one sunk into a fuller body (:func:`inflated`)
 and a flared one (:func:`flared`, at the bottom or the top). The authors' weights still fit every point, so the same bar
@@ -9,6 +10,7 @@ applies.
 
 import dataclasses
 
+import fast_simplification
 import igl
 import numpy as np
 
@@ -58,6 +60,38 @@ def subdivided(case, times):
         if T:
             truth[g.path] = T[0]
     return dataclasses.replace(case, name=f"{case.name}", garments=garments, truth=truth)
+
+
+def coarsened(case, fraction):
+    """The case with every garment simplified to about ``fraction`` of its faces: a coarser LOD.
+
+    Quadric edge collapse (fast-simplification), as LODs are made; it keeps the
+    shape and moves the points it keeps. The authors' weights of each new point are
+    theirs interpolated at its closest point on the garment it came from.
+    """
+    if fraction >= 1:
+        return case
+    garments, truth = [], {}
+    for g in case.garments:
+        P, F = fast_simplification.simplify(np.asarray(g.points, np.float64), np.asarray(g.faces, np.int64),
+                                            target_reduction=1.0 - float(fraction))
+        used, F = np.unique(F, return_inverse=True)
+        P, F = np.ascontiguousarray(P[used]), np.ascontiguousarray(F.reshape(-1, 3))
+        garments.append(Mesh(g.path, P, F))
+        if g.path in case.truth:
+            truth[g.path] = _interpolated_at_closest(P, g.points, g.faces, case.truth[g.path])
+    return dataclasses.replace(case, garments=garments, truth=truth)
+
+
+def _interpolated_at_closest(points, mesh_points, mesh_faces, values):
+    """(q,k) ``values`` (per mesh point) interpolated at each of ``points``' closest point on the mesh."""
+    V, F = np.asarray(mesh_points, np.float64), np.asarray(mesh_faces, np.int64)
+    _, face, closest = igl.point_mesh_squared_distance(np.asarray(points, np.float64), V, F)
+    corners = F[face]
+    bary = igl.barycentric_coordinates(closest, V[corners[:, 0]], V[corners[:, 1]], V[corners[:, 2]])
+    bary = np.clip(np.nan_to_num(bary, nan=1.0 / 3.0), 0.0, 1.0)
+    bary /= bary.sum(axis=1, keepdims=True)
+    return np.einsum("nk,nkj->nj", bary, np.asarray(values)[corners])
 
 
 def double_sided(case):
@@ -172,6 +206,8 @@ def add_arguments(parser):
     """The probes' flags on an ``argparse`` parser (each off by default)."""
     parser.add_argument("--subdivide", type=int, default=0, metavar="N",
                         help="split every garment triangle into four N times first (a denser mesh of the same surface)")
+    parser.add_argument("--coarsen", type=float, default=1.0, metavar="F",
+                        help="simplify every garment to about F of its faces first (a coarser LOD, 0 < F < 1)")
     parser.add_argument("--inflate", type=float, default=0.0, metavar="K",
                         help="move every garment K × its D off the body first (a looser fit; a negative K sinks it "
                              "into the body: a fuller body, or a garment modelled partly inside it)")
@@ -196,6 +232,7 @@ def probed(case, args):
     """The case as the probes of ``args`` change it (each is off unless asked for)."""
     only = getattr(args, "inflate_only", None)
     case = subdivided(case, getattr(args, "subdivide", 0))
+    case = coarsened(case, getattr(args, "coarsen", 1.0))
     case = inflated(case, getattr(args, "inflate", 0.0), only)
     case = flared(case, getattr(args, "flare", 0.0), only)
     case = flared(case, getattr(args, "flare_up", 0.0), only, upwards=True)

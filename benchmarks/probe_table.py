@@ -1,7 +1,7 @@
-"""The bar under nine probes at once: how the defaults hold on characters nobody tuned for.
+"""The bar under ten probes at once: how the defaults hold on characters nobody tuned for.
 
 Each probe changes every garment of every case the way another character might
-(``_probes.py``): denser, looser, flared at the hem or at the top, a looser shoe,
+(``_probes.py``): denser, coarser (an LOD with half the faces), looser, flared at the hem or at the top, a looser shoe,
 sunk into a fuller body. For each, per half, the table gives the garments that
 clear issue 13's checks on characters we do not have (tearing, p99, follow; no
 garment refused), and in brackets the misses a baseline clears with the same
@@ -37,6 +37,7 @@ import quality  # noqa: E402
 PROBES = {
     "as they are": [],
     "sub 1": ["--subdivide", "1"],
+    "LOD 0.5": ["--coarsen", "0.5"],
     "flare 1": ["--flare", "1"],
     "flare 2": ["--flare", "2"],
     "inflate 0.5": ["--inflate", "0.5"],

@@ -23,7 +23,7 @@ Usage::
 
     python benchmarks/quality.py [--json out.json] [--pictures DIR] [--case NAME ...]
                                  [--half A|B] [--set field=value ...]
-                                 [--laplacian ours|robust-laplacian] [--subdivide N] [--inflate K]
+                                 [--laplacian ours|robust-laplacian] [--subdivide N] [--coarsen F] [--inflate K]
                                  [--inflate-only NAME ...] [--flare K] [--flare-up K] [--inside-out]
                                  [--back-shell K] [--double-sided]
 """

@@ -127,6 +127,28 @@ def test_the_flared_fit_probe_moves_each_garment_more_the_farther_its_points_fro
     assert [g is h for g, h in zip(case.garments, only.garments)] == ["Collar" not in g.path for g in case.garments]
 
 
+def test_the_lod_probe_simplifies_every_garment_on_its_surface_and_carries_the_authors_weights():
+    import igl
+    case, probes = _sample_and_probes()
+    rng = np.random.default_rng(0)
+    case.truth = {g.path: rng.dirichlet(np.ones(3), len(g.points)) for g in case.garments}
+    coarse = probes.coarsened(case, 0.5)
+    for before, after in zip(case.garments, coarse.garments):
+        assert 0.4 * len(before.faces) <= len(after.faces) <= 0.6 * len(before.faces), before.path
+        assert np.array_equal(np.unique(after.faces), np.arange(len(after.points)))  # no stray points
+        D = 0.05 * np.linalg.norm(np.ptp(before.points, axis=0))
+        sq, _, _ = igl.point_mesh_squared_distance(after.points, before.points, before.faces.astype(np.int64))
+        assert np.sqrt(sq).max() < 0.25 * D, before.path  # the same surface, only coarser
+        W = coarse.truth[before.path]
+        assert W.shape == (len(after.points), 3) and np.allclose(W.sum(axis=1), 1.0) and W.min() >= 0
+    kept = np.isin(coarse.garments[0].points, case.garments[0].points).all(axis=1)
+    if kept.any():  # a point the simplification did not move keeps its weights
+        i = np.flatnonzero(kept)[0]
+        j = np.flatnonzero((case.garments[0].points == coarse.garments[0].points[i]).all(axis=1))[0]
+        assert np.allclose(coarse.truth[case.garments[0].path][i], case.truth[case.garments[0].path][j])
+    assert probes.coarsened(case, 1.0) is case
+
+
 def test_the_inside_out_probe_winds_every_face_the_other_way():
     case, probes = _sample_and_probes()
     for before, after in zip(case.garments, probes.inside_out(case).garments):
