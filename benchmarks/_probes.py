@@ -75,6 +75,11 @@ def coarsened(case, fraction):
     for g in case.garments:
         P, F = fast_simplification.simplify(np.asarray(g.points, np.float64), np.asarray(g.faces, np.int64),
                                             target_reduction=1.0 - float(fraction))
+        if len(F) == 0:  # too few faces to simplify (a single triangle collapses to nothing): kept as it is
+            garments.append(g)
+            if g.path in case.truth:
+                truth[g.path] = case.truth[g.path]
+            continue
         used, F = np.unique(F, return_inverse=True)
         P, F = np.ascontiguousarray(P[used]), np.ascontiguousarray(F.reshape(-1, 3))
         garments.append(Mesh(g.path, P, F))

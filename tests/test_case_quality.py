@@ -7,6 +7,7 @@ benchmarks/quality.py prints the numbers.
 
 import argparse
 import contextlib
+import dataclasses
 import importlib.util
 import json
 import sys
@@ -147,6 +148,10 @@ def test_the_lod_probe_simplifies_every_garment_on_its_surface_and_carries_the_a
         j = np.flatnonzero((case.garments[0].points == coarse.garments[0].points[i]).all(axis=1))[0]
         assert np.allclose(coarse.truth[case.garments[0].path][i], case.truth[case.garments[0].path][j])
     assert probes.coarsened(case, 1.0) is case
+    with _benchmarks_importable():
+        import _cases
+    one = dataclasses.replace(case, garments=[_cases.Mesh("/one", np.eye(3), np.array([[0, 1, 2]]))])
+    assert probes.coarsened(one, 0.5).garments == one.garments  # a single triangle is kept, not emptied
 
 
 def test_the_inside_out_probe_winds_every_face_the_other_way():
