@@ -10,7 +10,6 @@ applies.
 
 import dataclasses
 
-import fast_simplification
 import igl
 import numpy as np
 
@@ -71,6 +70,8 @@ def coarsened(case, fraction):
     """
     if fraction >= 1:
         return case
+    import fast_simplification  # the test extra's; only this probe needs it
+
     garments, truth = [], {}
     for g in case.garments:
         P, F = fast_simplification.simplify(np.asarray(g.points, np.float64), np.asarray(g.faces, np.int64),
