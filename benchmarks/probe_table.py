@@ -1,8 +1,8 @@
 """The bar under ten probes at once: how the defaults hold on characters nobody tuned for.
 
 Each probe changes every garment of every case the way another character might
-(``_probes.py``): denser, coarser (an LOD with half the faces), looser, flared at the hem or at the top, a looser shoe,
-sunk into a fuller body. For each, per half, the table gives the garments that
+(``_probes.py``): denser, coarser (an LOD with half the faces), looser, flared at
+the hem or at the top, a looser shoe, sunk into a fuller body. For each, per half, the table gives the garments that
 clear issue 13's checks on characters we do not have (tearing, p99, follow; no
 garment refused), and in brackets the misses a baseline clears with the same
 limits: the real losses (``_bar.cleared_by``). Two more rows count the follow

@@ -1,7 +1,8 @@
 """Mesh neighbourhoods for the smoothing: adjacency, edge lengths, the region.
 
 The smoothing region is every inpainted vertex plus every vertex within
-geodesic (edge-path) distance D of one. :class:`SmoothingRegions` collects it
+geodesic (edge-path) distance D of one, or next to one (an edge of a coarse mesh
+can be longer than D). :class:`SmoothingRegions` collects it
 solve by solve; on large meshes it is computed on a second thread while the
 inpainting's factorisation (which releases the GIL) runs, since it needs only
 the points to be inpainted, not their weights.
