@@ -14,6 +14,7 @@ import igl
 import numpy as np
 
 from _cases import Mesh
+from usd_skin_transfer.core import BodySurface
 from usd_skin_transfer.quality.metrics import matching_distance
 
 
@@ -90,14 +91,11 @@ def coarsened(case, fraction):
 
 
 def _interpolated_at_closest(points, mesh_points, mesh_faces, values):
-    """(q,k) ``values`` (per mesh point) interpolated at each of ``points``' closest point on the mesh."""
-    V, F = np.asarray(mesh_points, np.float64), np.asarray(mesh_faces, np.int64)
-    _, face, closest = igl.point_mesh_squared_distance(np.asarray(points, np.float64), V, F)
-    corners = F[face]
-    bary = igl.barycentric_coordinates(closest, V[corners[:, 0]], V[corners[:, 1]], V[corners[:, 2]])
-    bary = np.clip(np.nan_to_num(bary, nan=1.0 / 3.0), 0.0, 1.0)
-    bary /= bary.sum(axis=1, keepdims=True)
-    return np.einsum("nk,nkj->nj", bary, np.asarray(values)[corners])
+    """(q,k) ``values`` (per mesh point) at each of ``points``' closest point on the mesh, as the
+    transfer's match interpolates a body's weights (:class:`usd_skin_transfer.core.BodySurface`)."""
+    surface = BodySurface(mesh_points, mesh_faces, values)
+    _, face, closest = surface.closest_points(points)
+    return surface.interpolate(face, surface.barycentric(face, closest))[0].toarray()
 
 
 def double_sided(case):
