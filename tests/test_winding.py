@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from meshes import body_and_garment, hemmed_tube, ring, ring_strip, sphere, tube_body
+from meshes import body_and_garment, body_weights, flat_grid, hemmed_tube, ring, ring_strip, sphere, tube_body
 from usd_skin_transfer import transfer_weights
 from usd_skin_transfer.core import cleanup, layers, winding
 
@@ -15,7 +15,7 @@ CUBE_F = np.array([[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7], [0, 1, 5], [0, 5,
 
 def volumes(V, F, pieces=None):
     labels, count = cleanup.vertex_components(F, len(V))
-    return winding.enclosed_volumes(V, F, labels, np.arange(count) if pieces is None else np.asarray(pieces))
+    return winding.enclosed_volumes(V, F, labels[F[:, 0]], np.arange(count) if pieces is None else np.asarray(pieces))
 
 
 def test_a_closed_cube_encloses_its_volume_with_its_winding():
@@ -213,3 +213,74 @@ def test_a_double_sided_garment_gets_the_weights_of_its_one_side(shell):
     assert both.matched[:len(Vg)].sum() == one_side.matched.sum() > 0
     assert np.abs(both.weights[:len(Vg)] - one_side.weights).max() < 1e-9
     assert np.abs(both.weights[len(Vg):] - one_side.weights[:len(V2) - len(Vg)]).max(initial=0.0) < 1e-9
+
+
+def _flat_body():
+    """A flat body facing +z, 2 × 2 about the origin; (V, F, W) with 4 joints blended along y."""
+    Vb, Fb = flat_grid(n=21, size=2.0, origin=-1.0)
+    return Vb, Fb, body_weights(Vb)
+
+
+def _square_beside(V, F, shift):
+    """The square (V, F) and a copy moved by ``shift`` ((3,) array), welded where their points meet; (V, F)."""
+    both = np.vstack([V, V + shift])
+    welded, inverse = np.unique(np.round(both, 9), axis=0, return_inverse=True)
+    return welded, inverse.ravel()[np.vstack([F, F + len(V)])]
+
+
+def _turned_and_consistent(V, F, second):
+    """Transfers of a garment wound outwards and with the faces ``second`` inside out."""
+    Vb, Fb, Wb = _flat_body()
+    consistent = transfer_weights(Vb, Fb, Wb, V, F)
+    mixed = F.copy()
+    mixed[second] = F[second, ::-1]
+    return consistent, transfer_weights(Vb, Fb, Wb, V, mixed)
+
+
+def test_a_patch_joined_at_one_point_and_wound_inside_out_is_turned_on_its_own():
+    # Two squares welded at one corner (a bowtie point): no edge joins them, so the
+    # second one's winding says nothing about the first's. Turned as one piece, one of
+    # the two stayed inside out and none of its points matched.
+    V, F = flat_grid(n=8, size=0.5, z=0.01, origin=-0.5)
+    V, F = _square_beside(V, F, np.array([0.5, 0.5, 0.0]))
+    assert cleanup.vertex_components(F, len(V))[1] == 1
+    second = np.arange(len(F)) >= len(F) // 2
+    consistent, turned = _turned_and_consistent(V, F, second)
+    assert (consistent.flipped_pieces, turned.flipped_pieces) == (0, 1)
+    assert consistent.matched.all() and turned.matched.all()
+    assert np.abs(turned.weights - consistent.weights).max() < 1e-9
+
+
+def test_a_patch_beyond_an_edge_of_three_faces_is_turned_on_its_own():
+    # Two squares side by side with a fin standing on the seam between them (every seam
+    # edge has three faces): three patches, of which the second square is inside out.
+    V, F = flat_grid(n=8, size=0.5, z=0.01, origin=-0.5)
+    V, F = _square_beside(V, F, np.array([0.5, 0.0, 0.0]))
+    seam = np.flatnonzero(np.abs(V[:, 0]) < 1e-9)
+    seam = seam[np.argsort(V[seam, 1])]
+    tips = V[seam] + [0.0, 0.0, 0.2]
+    tip = len(V) + np.arange(len(seam))
+    fin = [f for a, b, c, d in zip(seam[:-1], seam[1:], tip[:-1], tip[1:]) for f in ([a, b, d], [a, d, c])]
+    V, F = np.vstack([V, tips]), np.vstack([F, fin])
+    second = (np.arange(len(F)) >= 2 * 49) & (np.arange(len(F)) < 4 * 49)
+    assert igl_patches(F).max() + 1 == 3
+    consistent, turned = _turned_and_consistent(V, F, second)
+    assert (consistent.flipped_pieces, turned.flipped_pieces) == (0, 1)
+    off_the_seam = (V[:, 2] < 0.02) & (np.abs(V[:, 0]) > 1e-9)  # the fin tilts the seam's normals
+    assert turned.matched[off_the_seam].all() and np.array_equal(turned.matched, consistent.matched)
+    assert np.abs(turned.weights - consistent.weights).max() < 1e-9
+
+
+def igl_patches(F):
+    """Patch of every face: faces joined across edges that have exactly two faces; (m,) int array."""
+    import igl
+
+    return igl.orientable_patches(np.asarray(F))
+
+
+def test_a_closed_patch_beside_a_fin_encloses_nothing_and_the_fin_neither():
+    # Split into patches at a non-manifold edge, every face on that edge is on an open patch.
+    extra = np.vstack([CUBE_V, [[0.5, -1.0, 0.5]]])
+    F = np.vstack([CUBE_F, [[0, 1, 8]]])
+    patches = igl_patches(F)
+    assert np.isnan(winding.enclosed_volumes(extra, F, patches, np.arange(patches.max() + 1))).all()

@@ -27,6 +27,8 @@ class TransferResult:
     the back shell of a double-sided garment (:mod:`.shells`) is in none of
     ``matched``, ``inpainted`` and ``fallback``: it has its front's weights.
     ``weights_csr`` is (n,J) sparse; :attr:`weights` is its dense copy.
+    ``flipped_pieces`` counts the pieces turned outwards, and the patches of a
+    doubtful piece turned on their own (:func:`.winding.inward_faces`).
     """
 
     weights_csr: sp.csr_matrix

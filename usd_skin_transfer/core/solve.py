@@ -80,18 +80,16 @@ class Solve:
         return F, np.where(back[:, None], 0.0, normals)
 
     def _orient_pieces(self, normals, body):
-        flip = winding.inward_pieces(self.V, self.F_oriented, normals, self.labels, self.count, self.m, body, self.D)
-        if flip.any():
-            sign = np.where((self.labels >= 0) & flip[np.maximum(self.labels, 0)], -1.0, 1.0)
-            self.m["cos"] = self.m["cos"] * sign
-            normals = normals * sign[:, None]
+        turn, turned = winding.inward_faces(self.V, self.F_oriented, normals, self.labels, self.count, self.m, body,
+                                            self.D)
+        if turned:
             # The faces turn with their normals: the inner layers' rays meet faces by how they face.
-            turned = flip[self.labels[self.F_oriented[:, 0]]]
-            self.F_oriented = np.where(turned[:, None], self.F_oriented[:, ::-1], self.F_oriented)
+            self.F_oriented, normals, self.m["cos"] = winding.turned_faces(
+                self.V, self.F_oriented, normals, self.m["cos"], self.m["body_normals"], turn)
             ok = angle_ok(self.m["cos"], normals, normals, self.settings.max_angle, self.settings.allow_flipped_normals)
             self.m["within_angle"] = ok
             self.m["matched"] = ok & self.m["within_distance"]
-        return int(flip.sum()), normals
+        return turned, normals
 
     def _inner_layers(self, body, normals, mask):
         # The inner layer of a garment with thickness faces the body: matched, not inpainted.

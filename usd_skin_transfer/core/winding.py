@@ -17,8 +17,12 @@ count as that evidence:
   layer facing away, with the layer behind it the other way) does not vote with it;
 * a closed piece says where its outside is by its enclosed volume, whatever
   lies near it (a knee pad wrapped round the knee faces the body from its inner side).
+
+A doubtful piece is voted on patch by patch where it has several: patches joined
+at a point or along an edge of three faces were each wound on their own.
 """
 
+import igl
 import numpy as np
 
 from . import cleanup, layers
@@ -77,7 +81,61 @@ def distinct_faces(F):
     return F[np.sort(first)]
 
 
-def inward_pieces(V, F, N, labels, count, m, body, max_distance):
+def inward_faces(V, F, N, labels, count, m, body, max_distance):
+    """Which faces to turn, and how many pieces or patches that is.
+
+    A piece is voted on as a whole. A doubtful one (:func:`inward_pieces`) made of
+    several patches, joined at a point or along an edge of three faces or more, is
+    voted on patch by patch: a winding is made consistent only across edges that two
+    faces share, so each patch was wound on its own (a buckle modelled inside out
+    and welded to its strap at one corner).
+
+    Parameters
+    ----------
+    V, F, N, labels, count, m, body, max_distance
+        As for :func:`inward_pieces`.
+
+    Returns
+    -------
+    turn : (m,) bool array
+        Faces to reverse.
+    turned : int
+        Pieces and patches turned.
+    """
+    units, face_units, n_units = labels, labels[F[:, 0]], count
+    doubtful = _votes(labels, count, m, max_distance)[1]
+    suspect = doubtful[np.maximum(face_units, 0)] & (face_units >= 0)
+    if suspect.any():
+        patches = igl.orientable_patches(F[suspect])
+        if patches.max() + 1 > np.unique(face_units[suspect]).size:
+            face_units = face_units.copy()
+            face_units[suspect] = count + patches
+            units = labels.copy()
+            units[F[suspect].ravel()] = np.repeat(face_units[suspect], 3)  # a joining point takes one of its patches
+            n_units = count + int(patches.max()) + 1
+    turn = inward_pieces(V, F, N, units, n_units, m, body, max_distance, face_units)
+    return turn[face_units], int(turn.sum())
+
+
+def _votes(labels, count, m, max_distance):
+    """Each piece's vote for its winding ((count,) float, > 0 outwards) and whether it is doubtful ((count,) bool).
+
+    Doubtful: a piece that votes inwards, or outwards by less than its points facing
+    away from the body vote against it, or whose points just beyond D mostly face the
+    body. The last two may be a piece with thickness wound inside out: its inner layer
+    faces away from the body and votes for it, while its outer layer faces the body
+    (near it, as on a knee pad, or beyond D, as on a lined top).
+    """
+    near = m["within_distance"] & (labels >= 0)
+    cos = m["cos"]
+    facing = np.bincount(labels[near], weights=np.maximum(cos[near], 0.0), minlength=count)
+    away = np.bincount(labels[near], weights=np.maximum(-cos[near], 0.0), minlength=count)
+    beyond = ~m["within_distance"] & (m["sq_dist"] <= (layers.LAYER_REACH * max_distance) ** 2) & (labels >= 0)
+    beyond_vote = np.bincount(labels[beyond], weights=cos[beyond], minlength=count)
+    return facing - away, (facing < 2.0 * away) | (beyond_vote < 0)
+
+
+def inward_pieces(V, F, N, labels, count, m, body, max_distance, face_labels=None):
     """Which pieces to turn.
 
     Parameters
@@ -95,26 +153,18 @@ def inward_pieces(V, F, N, labels, count, m, body, max_distance):
     body : BodySurface
     max_distance : float
         D.
+    face_labels : (m,) int array, optional
+        Piece of every face; ``labels`` of its first corner by default.
 
     Returns
     -------
     (count,) bool array
     """
-    near = m["within_distance"] & (labels >= 0)
-    cos = m["cos"]
-    facing = np.bincount(labels[near], weights=np.maximum(cos[near], 0.0), minlength=count)
-    away = np.bincount(labels[near], weights=np.maximum(-cos[near], 0.0), minlength=count)
-    vote = facing - away
-    # Doubtful: a piece that votes inwards, or outwards by less than its points facing
-    # away from the body vote against it, or whose points just beyond D mostly face the
-    # body. The last two may be a piece with thickness wound inside out: its inner layer
-    # faces away from the body and votes for it, while its outer layer faces the body
-    # (near it, as on a knee pad, or beyond D, as on a lined top).
-    beyond = ~m["within_distance"] & (m["sq_dist"] <= (layers.LAYER_REACH * max_distance) ** 2) & (labels >= 0)
-    beyond_vote = np.bincount(labels[beyond], weights=cos[beyond], minlength=count)
-    doubtful = (facing < 2.0 * away) | (beyond_vote < 0)
+    vote, doubtful = _votes(labels, count, m, max_distance)
     if not doubtful.any():  # the usual garment: no rays cast, no volume measured
         return vote < 0
+    near = m["within_distance"] & (labels >= 0)
+    cos = m["cos"]
     near_doubtful = near & doubtful[np.maximum(labels, 0)]
     # Inner layers do not vote, as the piece is wound (they face the body) or as it
     # would be turned (they face away): the same points either way, so a piece and its
@@ -127,11 +177,46 @@ def inward_pieces(V, F, N, labels, count, m, body, max_distance):
     turn = vote < 0
     candidates = np.flatnonzero(turn)
     if candidates.size:
-        turn[candidates] = ~(enclosed_volumes(V, F, labels, candidates) > 0)
+        face_labels = labels[F[:, 0]] if face_labels is None else face_labels
+        turn[candidates] = ~(enclosed_volumes(V, F, face_labels, candidates) > 0)
     return turn
 
 
-def enclosed_volumes(V, F, labels, pieces):
+def turned_faces(V, F, N, cos, body_normals, turn):
+    """``F`` with the faces ``turn`` reversed, and the vertex normals and cosines to match.
+
+    Parameters
+    ----------
+    V : (n,3) float array
+    F : (m,3) int array
+    N : (n,3) float array
+        Unit vertex normals of ``F``.
+    cos : (n,) float array
+        Cosines between ``N`` and ``body_normals``.
+    body_normals : (n,3) float array
+        The body's normal at each point's closest point.
+    turn : (m,) bool array
+
+    Returns
+    -------
+    F_turned : (m,3) int64 array
+    N_turned : (n,3) float array
+    cos_turned : (n,) float array
+    """
+    F_turned = np.where(turn[:, None], F[:, ::-1], F)
+    corners = np.bincount(F.ravel(), minlength=len(V))
+    reversed_corners = np.bincount(F[turn].ravel(), minlength=len(V))
+    whole = (reversed_corners == corners) & (corners > 0)
+    sign = np.where(whole, -1.0, 1.0)
+    N_turned, cos_turned = N * sign[:, None], cos * sign
+    joining = (reversed_corners > 0) & ~whole  # a point of a turned patch and of one that stays
+    if joining.any():
+        N_turned[joining] = vertex_normals(V, F_turned)[joining]
+        cos_turned[joining] = np.einsum("ij,ij->i", N_turned[joining], body_normals[joining])
+    return F_turned, N_turned, cos_turned
+
+
+def enclosed_volumes(V, F, face_labels, pieces):
     """Signed volume each piece encloses, where it is closed.
 
     A closed piece (every edge shared by exactly two of its faces, which run along
@@ -142,8 +227,8 @@ def enclosed_volumes(V, F, labels, pieces):
     ----------
     V : (n,3) float array
     F : (m,3) int array, consistently wound within each piece
-    labels : (n,) int array
-        Piece of every vertex (:func:`.cleanup.vertex_components`).
+    face_labels : (m,) int array
+        Piece of every face (a piece of :func:`.cleanup.vertex_components`, or a patch of one).
     pieces : (p,) int array
         The pieces to measure.
 
@@ -151,20 +236,24 @@ def enclosed_volumes(V, F, labels, pieces):
     -------
     volumes : (p,) float64 array, NaN for a piece with an open or non-manifold edge
     """
-    rank = np.full(int(labels.max(initial=-1)) + 1, -1)
+    rank = np.full(int(face_labels.max(initial=-1)) + 1, -1)
     rank[pieces] = np.arange(len(pieces))
-    F = F[rank[labels[F[:, 0]]] >= 0]
-    piece = rank[labels[F[:, 0]]]
+    keep = rank[np.maximum(face_labels, 0)] >= 0
+    F, piece = F[keep], rank[face_labels[keep]]
     tail, head = F.ravel(), np.roll(F, -1, axis=1).ravel()
     # Undirected edge key, then its direction in the lowest bit: a closed piece uses
     # every edge twice, once each way.
-    keys = np.sort((np.minimum(tail, head) * len(V) + np.maximum(tail, head)) * 2 + (tail < head))
+    keys = (np.minimum(tail, head) * len(V) + np.maximum(tail, head)) * 2 + (tail < head)
+    order = np.argsort(keys, kind="stable")
+    keys = keys[order]
     edge = keys >> 1
     starts = np.flatnonzero(np.concatenate([[True], edge[1:] != edge[:-1], [True]]))
     first = starts[:-1]
     twice_each_way = (np.diff(starts) == 2) & (keys[first] != keys[np.minimum(first + 1, len(keys) - 1)])
+    # Every face on an edge that is not: a third face's patch is open there too.
+    on_open_edge = np.repeat(~twice_each_way, np.diff(starts))
     open_piece = np.zeros(len(pieces), dtype=bool)
-    open_piece[rank[labels[edge[first[~twice_each_way]] // len(V)]]] = True
+    open_piece[np.repeat(piece, 3)[order[on_open_edge]]] = True
     if open_piece.all():  # the usual candidate: an open garment wound inwards
         return np.full(len(pieces), np.nan)
     # About each piece's own centre (of its faces' first corners), so a piece far
