@@ -238,8 +238,7 @@ def match(body, V_garment, N_garment, max_distance, max_angle, allow_flipped):
         ``weights`` (n,J) csr interpolated body weights, ``sq_dist`` (n,),
         ``cos`` (n,) cosine between normals, ``within_distance`` (n,) bool,
         ``within_angle`` (n,) bool, ``matched`` (n,) bool, ``inside`` (n,) bool:
-        behind the body surface (on the far side of its normal at the closest point),
-        ``body_normals`` (n,3) the body's unit normal there.
+        behind the body surface (on the far side of its normal at the closest point).
     """
     sq_dist, face, point = body.closest_points(V_garment)
     bary = body.barycentric(face, point)
@@ -255,7 +254,6 @@ def match(body, V_garment, N_garment, max_distance, max_angle, allow_flipped):
         "within_angle": within_angle,
         "matched": within_distance & within_angle,
         "inside": np.einsum("ij,ij->i", V_garment - point, body_normals) < 0,
-        "body_normals": body_normals,
     }
 
 

@@ -85,7 +85,7 @@ class Solve:
         if turned:
             # The faces turn with their normals: the inner layers' rays meet faces by how they face.
             self.F_oriented, normals, self.m["cos"] = winding.turned_faces(
-                self.V, self.F_oriented, normals, self.m["cos"], self.m["body_normals"], turn)
+                self.V, self.F_oriented, normals, self.m["cos"], turn, body)
             ok = angle_ok(self.m["cos"], normals, normals, self.settings.max_angle, self.settings.allow_flipped_normals)
             self.m["within_angle"] = ok
             self.m["matched"] = ok & self.m["within_distance"]

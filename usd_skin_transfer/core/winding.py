@@ -182,7 +182,7 @@ def inward_pieces(V, F, N, labels, count, m, body, max_distance, face_labels=Non
     return turn
 
 
-def turned_faces(V, F, N, cos, body_normals, turn):
+def turned_faces(V, F, N, cos, turn, body):
     """``F`` with the faces ``turn`` reversed, and the vertex normals and cosines to match.
 
     Parameters
@@ -192,10 +192,9 @@ def turned_faces(V, F, N, cos, body_normals, turn):
     N : (n,3) float array
         Unit vertex normals of ``F``.
     cos : (n,) float array
-        Cosines between ``N`` and ``body_normals``.
-    body_normals : (n,3) float array
-        The body's normal at each point's closest point.
+        Cosines between ``N`` and the body's normal at each point's closest point.
     turn : (m,) bool array
+    body : BodySurface
 
     Returns
     -------
@@ -209,10 +208,12 @@ def turned_faces(V, F, N, cos, body_normals, turn):
     whole = (reversed_corners == corners) & (corners > 0)
     sign = np.where(whole, -1.0, 1.0)
     N_turned, cos_turned = N * sign[:, None], cos * sign
-    joining = (reversed_corners > 0) & ~whole  # a point of a turned patch and of one that stays
-    if joining.any():
+    joining = np.flatnonzero((reversed_corners > 0) & ~whole)  # a point of a turned patch and of one that stays
+    if joining.size:
         N_turned[joining] = vertex_normals(V, F_turned)[joining]
-        cos_turned[joining] = np.einsum("ij,ij->i", N_turned[joining], body_normals[joining])
+        _, face, point = body.closest_points(V[joining])
+        body_normals = body.interpolate(face, body.barycentric(face, point))[1]
+        cos_turned[joining] = np.einsum("ij,ij->i", N_turned[joining], body_normals)
     return F_turned, N_turned, cos_turned
 
 
