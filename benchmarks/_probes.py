@@ -5,7 +5,7 @@ garment's LODs are (:func:`coarsened`), cloth seen from both sides
 (:func:`double_sided`, :func:`back_shelled`), garments exported inside out
 (:func:`inside_out`), a looser fit or one sunk into a fuller body (:func:`inflated`)
 and a flared one (:func:`flared`, at the bottom or the top). The authors' weights still fit every point, so the same bar
-applies.
+applies. A hood cut from the body (:mod:`_hoods`) stands in for the garment the cases lack.
 """
 
 import dataclasses
@@ -13,6 +13,7 @@ import dataclasses
 import igl
 import numpy as np
 
+import _hoods
 from _cases import Mesh
 from usd_skin_transfer.core import BodySurface
 from usd_skin_transfer.quality.metrics import matching_distance
@@ -230,11 +231,15 @@ def add_arguments(parser):
                              "(cloth seen from both sides, its back a separate piece)")
     parser.add_argument("--double-sided", action="store_true",
                         help="give every garment face a twin wound the other way (cloth seen from both sides)")
+    parser.add_argument("--hood", type=float, default=0.0, metavar="K",
+                        help="score a hood cut from each body instead of its garments, K × its D off the crown "
+                             "(the shared cases have none; _hoods.py)")
 
 
 def probed(case, args):
     """The case as the probes of ``args`` change it (each is off unless asked for)."""
     only = getattr(args, "inflate_only", None)
+    case = _hoods.hooded(case, getattr(args, "hood", 0.0))
     case = subdivided(case, getattr(args, "subdivide", 0))
     case = coarsened(case, getattr(args, "coarsen", 1.0))
     case = inflated(case, getattr(args, "inflate", 0.0), only)

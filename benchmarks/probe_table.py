@@ -1,9 +1,10 @@
-"""The bar under ten probes at once: how the defaults hold on characters nobody tuned for.
+"""The bar under twelve probes at once: how the defaults hold on characters nobody tuned for.
 
 Each probe changes every garment of every case the way another character might
 (``_probes.py``): denser, coarser (an LOD with half the faces), looser, flared at
-the hem or at the top, a looser shoe, sunk into a fuller body. For each, per half, the table gives the garments that
-clear issue 13's checks on characters we do not have (tearing, p99, follow; no
+the hem or at the top, a looser shoe, sunk into a fuller body; or, for the garment the
+cases lack, a hood cut from each body (4 and 8 × its D off the crown). For each, per
+half, the table gives the garments that clear issue 13's checks on characters we do not have (tearing, p99, follow; no
 garment refused), and in brackets the misses a baseline clears with the same
 limits: the real losses (``_bar.cleared_by``). Two more rows count the follow
 misses, and those only at near points that face away from the body
@@ -45,6 +46,8 @@ PROBES = {
     "flare-up 1": ["--flare-up", "1"],
     "sink 0.5": ["--inflate=-0.5"],
     "sink 1": ["--inflate=-1"],
+    "hood 4": ["--hood", "4"],
+    "hood 8": ["--hood", "8"],
 }
 
 

@@ -154,6 +154,31 @@ def test_the_lod_probe_simplifies_every_garment_on_its_surface_and_carries_the_a
     assert probes.coarsened(one, 0.5).garments == one.garments  # a single triangle is kept, not emptied
 
 
+def test_the_hood_probe_cuts_one_open_piece_from_the_head_and_stands_it_off_the_crown():
+    case, probes = _sample_and_probes()
+    with _benchmarks_importable():
+        import _hoods
+    from usd_skin_transfer.core import BodySurface, cleanup
+    from usd_skin_transfer.quality.skeleton_roles import find_roles
+
+    hooded = probes.probed(case, argparse.Namespace(hood=4.0))
+    hood, = hooded.garments
+    assert hooded.truth == {} and hood.path.endswith("/Hood")
+    assert cleanup.vertex_components(hood.faces, len(hood.points))[1] == 1
+    assert np.array_equal(np.unique(hood.faces), np.arange(len(hood.points)))
+    body = BodySurface(case.body.points, case.body.faces, case.body.weights)
+    off = np.sqrt(body.closest_points(hood.points)[0])
+    under = case.body.points[np.unique(_hoods.hood_faces(case))]  # the body the hood was cut from
+    D = 0.05 * np.linalg.norm(np.ptp(under, axis=0))
+    looser = np.sqrt(body.closest_points(_hoods.hood(case, 8.0).points)[0])
+    assert off.min() < 0.3 * D and off.max() <= 4.0 * D + 1e-9 < looser.max()  # tight at the rim, loose at the crown
+    assert len(under) == len(hood.points) and np.linalg.norm(hood.points - under, axis=1).max() <= 4.0 * D + 1e-9
+    sk = case.skeleton
+    head = sk.bind[find_roles(sk.joints, sk.parents)["head"], 3, :3]
+    assert np.linalg.norm(hood.points.mean(axis=0) - head) < 0.15 * np.ptp(case.body.points[:, 1])
+    assert _hoods.hooded(case, 0.0) is case
+
+
 def test_the_inside_out_probe_winds_every_face_the_other_way():
     case, probes = _sample_and_probes()
     for before, after in zip(case.garments, probes.inside_out(case).garments):
