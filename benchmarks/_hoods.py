@@ -11,10 +11,9 @@ weights, so only the baselines bound it.
 import dataclasses
 
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.csgraph as csgraph
 
 from _cases import Mesh
+from usd_skin_transfer.core import cleanup
 from usd_skin_transfer.core.matching import vertex_normals
 from usd_skin_transfer.quality.body_axes import body_frame
 from usd_skin_transfer.quality.metrics import matching_distance
@@ -64,9 +63,7 @@ def hood_faces(case):
 
 def _largest_piece(F, n):
     """(m,) bool: the faces of ``F`` in its largest vertex-connected piece."""
-    i, j = np.concatenate([F[:, 0], F[:, 1]]), np.concatenate([F[:, 1], F[:, 2]])
-    _, labels = csgraph.connected_components(sp.coo_matrix((np.ones(i.size), (i, j)), shape=(n, n)), directed=False)
-    piece = labels[F[:, 0]]
+    piece = cleanup.vertex_components(F, n)[0][F[:, 0]]
     return piece == np.bincount(piece).argmax()
 
 

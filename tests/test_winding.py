@@ -1,5 +1,6 @@
 """Which pieces are turned: closed pieces keep their outside, and inner layers do not vote."""
 
+import igl
 import numpy as np
 import pytest
 
@@ -263,7 +264,7 @@ def test_a_patch_beyond_an_edge_of_three_faces_is_turned_on_its_own():
     fin = [f for a, b, c, d in zip(seam[:-1], seam[1:], tip[:-1], tip[1:]) for f in ([a, b, d], [a, d, c])]
     V, F = np.vstack([V, tips]), np.vstack([F, fin])
     second = (np.arange(len(F)) >= 2 * 49) & (np.arange(len(F)) < 4 * 49)
-    assert igl_patches(F).max() + 1 == 3
+    assert igl.orientable_patches(F).max() + 1 == 3
     consistent, turned = _turned_and_consistent(V, F, second)
     assert (consistent.flipped_pieces, turned.flipped_pieces) == (0, 1)
     off_the_seam = (V[:, 2] < 0.02) & (np.abs(V[:, 0]) > 1e-9)  # the fin tilts the seam's normals
@@ -271,16 +272,9 @@ def test_a_patch_beyond_an_edge_of_three_faces_is_turned_on_its_own():
     assert np.abs(turned.weights - consistent.weights).max() < 1e-9
 
 
-def igl_patches(F):
-    """Patch of every face: faces joined across edges that have exactly two faces; (m,) int array."""
-    import igl
-
-    return igl.orientable_patches(np.asarray(F))
-
-
 def test_a_closed_patch_beside_a_fin_encloses_nothing_and_the_fin_neither():
     # Split into patches at a non-manifold edge, every face on that edge is on an open patch.
     extra = np.vstack([CUBE_V, [[0.5, -1.0, 0.5]]])
     F = np.vstack([CUBE_F, [[0, 1, 8]]])
-    patches = igl_patches(F)
+    patches = igl.orientable_patches(F)
     assert np.isnan(winding.enclosed_volumes(extra, F, patches, np.arange(patches.max() + 1))).all()
