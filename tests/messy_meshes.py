@@ -58,6 +58,25 @@ def bowtie(rng, V, F):
     return V, np.vstack([F, [[v, len(V) - 2, len(V) - 1]]])
 
 
+def welded_patch_inside_out(rng, V, F):
+    """A patch off the garment (a buckle), wound the other way and welded to it at one point.
+
+    The faces around a random point, copied on their own points 1 to 3 % of the size
+    outwards, reversed, one corner of the copy replaced by a point of the garment (the
+    copy's own point there is left in no face): a piece whose two patches meet only
+    there, and are wound against each other.
+    """
+    v = rng.integers(len(V))
+    around = np.flatnonzero((F == v).any(axis=1))
+    used, patch = np.unique(F[around], return_inverse=True)
+    out = V[used] - V.mean(axis=0)
+    out *= _diagonal(V) * (0.01 + 0.02 * rng.random()) / (np.linalg.norm(out, axis=1, keepdims=True) + 1e-30)
+    patch = patch.reshape(-1, 3)[:, ::-1] + len(V)
+    weld = patch.ravel()[rng.integers(patch.size)]
+    patch[patch == weld] = int(used[weld - len(V)])  # that corner is the garment's own point
+    return np.vstack([V, V[used] + out]), np.vstack([F, patch])
+
+
 def duplicated_points(rng, V, F):
     """Exact copies of points, some of them used by faces in place of the original (unwelded seams)."""
     F = F.copy()
@@ -118,7 +137,7 @@ def moved_off(rng, V, F):
     return V + np.array([0.0, 0.0, 0.3 * rng.random()]), F
 
 
-DEFECTS = (slivers, needle_fan, zero_area_faces, nonmanifold_edges, bowtie, duplicated_points,
+DEFECTS = (slivers, needle_fan, zero_area_faces, nonmanifold_edges, bowtie, welded_patch_inside_out, duplicated_points,
            coincident_faces, double_sided_faces, double_sided_shell, tiny_pieces, loose_points,
            flipped_faces, moved_off)
 
