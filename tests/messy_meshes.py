@@ -66,7 +66,7 @@ def welded_patch_inside_out(rng, V, F):
     copy's own point there is left in no face): a piece whose two patches meet only
     there, and are wound against each other.
     """
-    v = rng.integers(len(V))
+    v = F.ravel()[rng.integers(F.size)]  # a point in a face: a loose one has no faces around it
     around = np.flatnonzero((F == v).any(axis=1))
     used, patch = np.unique(F[around], return_inverse=True)
     out = V[used] - V.mean(axis=0)

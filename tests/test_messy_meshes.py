@@ -9,10 +9,10 @@ operator. Invalid input (NaN, indices out of range) stays a clear error.
 import numpy as np
 import pytest
 import scipy.sparse as sp
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, example, given, settings, strategies as st
 
 from meshes import body_weights, grid_tube
-from messy_meshes import DEFECTS, messy_garment, zero_area_faces
+from messy_meshes import DEFECTS, loose_points, messy_garment, moved_off, welded_patch_inside_out, zero_area_faces
 from usd_skin_transfer import TransferSettings, transfer_weights
 from usd_skin_transfer.core import BodySurface, inpainting, laplacian
 from usd_skin_transfer.errors import InputError
@@ -32,6 +32,8 @@ def assert_binds(result, n):
 
 @settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2**32 - 1), defects=defect_lists, solver=st.sampled_from(["auto", "scipy"]))
+# A patch welded after loose points: the generator once picked a point in no face.
+@example(seed=795873, defects=[loose_points, welded_patch_inside_out, loose_points, moved_off], solver="auto")
 def test_messy_garments_bind_validly(seed, defects, solver):
     V, F = messy_garment(seed, defects)
     assert_binds(transfer_weights(None, None, None, V, F, TransferSettings(solver=solver), body=BODY), len(V))
