@@ -93,7 +93,7 @@ def inward_faces(V, F, N, labels, count, m, body, max_distance):
     Parameters
     ----------
     V, F, N, labels, count, m, body, max_distance
-        As for :func:`inward_pieces`.
+        As for :func:`inward_pieces`, ``labels`` and ``count`` the vertex-connected pieces.
 
     Returns
     -------
@@ -103,8 +103,8 @@ def inward_faces(V, F, N, labels, count, m, body, max_distance):
         Pieces and patches turned.
     """
     units, face_units, n_units = labels, labels[F[:, 0]], count
-    doubtful = _votes(labels, count, m, max_distance)[1]
-    suspect = doubtful[np.maximum(face_units, 0)] & (face_units >= 0)
+    votes = _votes(labels, count, m, max_distance)
+    suspect = votes[1][np.maximum(face_units, 0)] & (face_units >= 0)
     if suspect.any():
         patches = igl.orientable_patches(F[suspect])
         if patches.max() + 1 > np.unique(face_units[suspect]).size:
@@ -113,7 +113,8 @@ def inward_faces(V, F, N, labels, count, m, body, max_distance):
             units = labels.copy()
             units[F[suspect].ravel()] = np.repeat(face_units[suspect], 3)  # a joining point takes one of its patches
             n_units = count + int(patches.max()) + 1
-    turn = inward_pieces(V, F, N, units, n_units, m, body, max_distance, face_units)
+            votes = _votes(units, n_units, m, max_distance)
+    turn = inward_pieces(V, F, N, units, n_units, m, body, max_distance, face_units, votes)
     return turn[face_units], int(turn.sum())
 
 
@@ -135,8 +136,8 @@ def _votes(labels, count, m, max_distance):
     return facing - away, (facing < 2.0 * away) | (beyond_vote < 0)
 
 
-def inward_pieces(V, F, N, labels, count, m, body, max_distance, face_labels=None):
-    """Which pieces to turn.
+def inward_pieces(V, F, N, labels, count, m, body, max_distance, face_labels, votes):
+    """Which pieces (or patches: whatever ``labels`` numbers) to turn.
 
     Parameters
     ----------
@@ -153,16 +154,19 @@ def inward_pieces(V, F, N, labels, count, m, body, max_distance, face_labels=Non
     body : BodySurface
     max_distance : float
         D.
-    face_labels : (m,) int array, optional
-        Piece of every face; ``labels`` of its first corner by default.
+    face_labels : (m,) int array
+        Piece of every face.
+    votes : tuple
+        :func:`_votes` of ``labels``: each piece's vote and whether it is doubtful.
 
     Returns
     -------
     (count,) bool array
     """
-    vote, doubtful = _votes(labels, count, m, max_distance)
+    vote, doubtful = votes
     if not doubtful.any():  # the usual garment: no rays cast, no volume measured
         return vote < 0
+    vote = vote.copy()  # the layered points' votes are taken off below, not off the caller's
     near = m["within_distance"] & (labels >= 0)
     cos = m["cos"]
     near_doubtful = near & doubtful[np.maximum(labels, 0)]
@@ -177,7 +181,6 @@ def inward_pieces(V, F, N, labels, count, m, body, max_distance, face_labels=Non
     turn = vote < 0
     candidates = np.flatnonzero(turn)
     if candidates.size:
-        face_labels = labels[F[:, 0]] if face_labels is None else face_labels
         turn[candidates] = ~(enclosed_volumes(V, F, face_labels, candidates) > 0)
     return turn
 
