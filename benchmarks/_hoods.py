@@ -44,21 +44,28 @@ def hood_faces(case):
     The largest connected piece of the faces within :data:`RADIUS` of the head's vertical
     axis, above :data:`REACH_DOWN` below the head joint, without the face.
     """
+    region = _hood_region(case)
+    return None if region is None else region[0]
+
+
+def _hood_region(case):
+    """:func:`hood_faces`, with the body's up axis ((3,) array) and vertex normals ((n,3) array); or None."""
     head = _head_frame(case)
     if head is None:
         return None
     position, up, front = head
     body = case.body
+    normals = vertex_normals(body.points, body.faces)
     height = np.ptp(body.points @ up)
     relative = body.points - position
     above = relative @ up
     across = np.linalg.norm(relative - np.outer(above, up), axis=1)
-    face = (vertex_normals(body.points, body.faces) @ front > FACE_COSINE) & (above > -CHIN * height)
+    face = (normals @ front > FACE_COSINE) & (above > -CHIN * height)
     inside = (above > -REACH_DOWN * height) & (across < RADIUS * height) & ~face
     F = body.faces[inside[body.faces].all(axis=1)]
     if len(F) == 0:
         return None
-    return F[_largest_piece(F, len(body.points))]
+    return F[_largest_piece(F, len(body.points))], up, normals
 
 
 def _largest_piece(F, n):
@@ -69,19 +76,18 @@ def _largest_piece(F, n):
 
 def hood(case, looseness):
     """The case's hood, ``looseness`` × D off the crown; a :class:`_cases.Mesh`, or None."""
-    F = hood_faces(case)
-    if F is None:
+    region = _hood_region(case)
+    if region is None:
         return None
-    body, (_, up, _) = case.body, _head_frame(case)
+    F, up, normals = region
     used, F = np.unique(F, return_inverse=True)
-    P = body.points[used]
-    normals = vertex_normals(body.points, body.faces)[used]
+    P = case.body.points[used]
     height = P @ up
     t = (height - height.min()) / max(np.ptp(height), np.finfo(float).tiny)
     D = matching_distance(P)
     offset = D * (RIM_OFFSET + (looseness - RIM_OFFSET) * t)
-    path = body.path.rsplit("/", 1)[0] + "/Hood"
-    return Mesh(path, P + normals * offset[:, None], F.reshape(-1, 3).astype(np.int64))
+    path = case.body.path.rsplit("/", 1)[0] + "/Hood"
+    return Mesh(path, P + normals[used] * offset[:, None], F.reshape(-1, 3).astype(np.int64))
 
 
 def hooded(case, looseness):
