@@ -25,7 +25,7 @@ Usage::
                                  [--half A|B] [--set field=value ...]
                                  [--laplacian ours|robust-laplacian] [--subdivide N] [--coarsen F] [--inflate K]
                                  [--inflate-only NAME ...] [--flare K] [--flare-up K] [--inside-out]
-                                 [--back-shell K] [--double-sided]
+                                 [--back-shell K] [--double-sided] [--hood K]
 """
 
 import argparse
