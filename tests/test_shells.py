@@ -1,12 +1,15 @@
 """Back shells of double-sided garments: a piece a hair's breadth behind another, facing the other way."""
 
+import igl
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
-from meshes import body_and_garment, grid_tube
+from meshes import body_and_garment, grid_tube, rotation
 from usd_skin_transfer import transfer_weights
 from usd_skin_transfer.core import cleanup, shells
 from usd_skin_transfer.core.matching import vertex_normals
+from usd_skin_transfer.quality import metrics
 
 
 def _with_back(V, F, offset, faces=None):
@@ -47,6 +50,58 @@ def test_a_back_panel_on_part_of_a_garment_moves_with_it():
     assert both.back_shell[n:].all()
     twin = np.unique(Fg[panel])
     assert np.abs(both.weights[n:] - both.weights[twin]).max() < 1e-9
+
+
+def _own_back(offset, around=100, along=75):
+    """A fine tube garment and, ``offset`` behind it and wound the other way, a back meshed on its own (coarser)."""
+    front = grid_tube(160, 120, 0.16, 0.8, flare=0.2, y0=0.1)
+    V, F = grid_tube(around, along, 0.16, 0.8, flare=0.2, y0=0.1)
+    V = V - offset * vertex_normals(V, F)
+    return np.vstack([front[0], V]), np.vstack([front[1], F[:, ::-1] + len(front[0])]), len(front[0])
+
+
+def _bent(points, weights, degrees=40.0):
+    """The tube posed: joint 1 turned about Z through the point (0, 0.5, 0)."""
+    turn = np.eye(4)
+    turn[:3, :3] = rotation([0, 0, 1], degrees).T  # row vectors
+    to, back = np.eye(4), np.eye(4)
+    to[3, :3], back[3, :3] = [0, -0.5, 0], [0, 0.5, 0]
+    return metrics.lbs(points, weights, np.stack([np.eye(4), to @ turn @ back]))
+
+
+def test_a_back_meshed_on_its_own_takes_its_fronts_weights_where_it_lies_on_it():
+    Vb, Fb = grid_tube(40, 40, 0.15, 1.0)
+    Wb = np.stack([1.0 - Vb[:, 1], Vb[:, 1]], axis=1)  # linear along the tube: no weight faded at the limit
+    offset = 0.02 * 0.05 * 1.2
+    V, F, n = _own_back(offset)
+    both = transfer_weights(Vb, Fb, Wb, V, F)
+    assert both.back_shell[n:].all() and not both.back_shell[:n].any()
+    W, Fg = both.weights, F[:2 * 160 * 119]
+    # Brute force: the closest point on the front's faces, the front's weights blended there.
+    _, face, closest = igl.point_mesh_squared_distance(V[n:], V[:n], Fg)
+    bary = igl.barycentric_coordinates(closest, *(V[Fg[face, k]] for k in range(3)))
+    assert np.abs(W[n:] - np.einsum("qk,qkj->qj", bary, W[Fg[face]])).max() < 1e-6
+    # Posed, the back stays where it lay behind the front; its nearest front point's copy pokes through.
+    posed_front = _bent(V[:n], W[:n])
+    twin = cKDTree(V[:n]).query(V[n:])[1]
+    rest_gap = np.sqrt(igl.point_mesh_squared_distance(V[n:], V[:n], Fg)[0])
+    moved, copy_moved = (np.abs(np.sqrt(igl.point_mesh_squared_distance(_bent(V[n:], X), posed_front, Fg)[0])
+                                - rest_gap).max() for X in (W[n:], W[twin]))
+    assert moved < 0.2 * offset < 0.5 * copy_moved
+
+
+def test_a_back_copied_face_for_face_takes_its_twins_weights_exactly():
+    Vb, Fb, Wb, Vg, Fg = body_and_garment()
+    V2, F2 = _with_back(Vg, Fg, 0.02 * _D(Vg))
+    labels, count = cleanup.vertex_components(F2, len(V2))
+    front = shells.front_points(V2, vertex_normals(V2, F2), labels, count, _D(Vg))
+    n = len(Vg)
+    assert shells.copied_backs(F2[len(Fg):], front, Fg, len(V2))[n:].all()
+    own_V, own_F, n = _own_back(0.001)
+    labels, count = cleanup.vertex_components(own_F, len(own_V))
+    front = shells.front_points(own_V, vertex_normals(own_V, own_F), labels, count, _D(own_V))
+    assert (front[n:] >= 0).all()
+    assert not shells.copied_backs(own_F[2 * 160 * 119:], front, own_F[:2 * 160 * 119], len(own_V)).any()
 
 
 @pytest.mark.parametrize("layer", ["facing the same way", "beside it", "farther than the gap"])

@@ -6,17 +6,23 @@ back faces). Solved as a piece of its own it gets weights of its own: its normal
 face the body where the front's face away, it matches elsewhere, and the front's
 inner-layer rays meet it. Posed, the two surfaces then part and poke through each
 other. A piece that lies on another piece, facing the other way, is that piece's
-back shell: it is left out of the solve and each of its points takes the final
-weights of the front's nearest point, so the two move as one.
+back shell: it is left out of the solve and takes its front's final weights, so the
+two move as one. A back that copies its front face for face takes each twin point's
+weights; one meshed on its own takes the front's weights interpolated where it lies
+on the front (its closest point there), since a nearest point's copy would be
+piecewise constant over it and tear it where the copied point changes.
 
 Coincident shells (the same points) are welded before this; this is the case of a
 shell offset from its front.
 """
 
 import numpy as np
+import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
 from . import cleanup
+from .matching import BodySurface
+from .winding import corner_keys
 
 #: How far a back shell may lie from its front, in D.
 SHELL_GAP = 0.1
@@ -110,4 +116,75 @@ def _lying_on(V, N, points, fronts, members, trees, gap):
     return None
 
 
-__all__ = ["SHELL_COVER", "SHELL_GAP", "front_points"]
+def copied_backs(F_back, front, F_front, n):
+    """Which back-shell points belong to a back that copies its front face for face.
+
+    Parameters
+    ----------
+    F_back : (b,3) int array
+        The back shells' faces.
+    front : (n,) int array
+        :func:`front_points`: each back point's front twin, -1 elsewhere.
+    F_front : (m,3) int array
+        The faces kept in the solve (the fronts' among them).
+    n : int
+        Number of points.
+
+    Returns
+    -------
+    (n,) bool array: points of a back piece whose every face, its corners taken to
+    their twins, is a face of the front (either winding)
+    """
+    copied = np.zeros(n, dtype=bool)
+    if len(F_back) == 0:
+        return copied
+    labels, count = cleanup.vertex_components(F_back, n)
+    face_id = corner_keys(np.vstack([F_front, front[F_back]]), n)
+    on_front = np.isin(face_id[len(F_front):], face_id[:len(F_front)])
+    copy_piece = np.bincount(labels[F_back[:, 0]], weights=~on_front, minlength=count) == 0
+    copied[labels >= 0] = copy_piece[labels[labels >= 0]]
+    return copied
+
+
+def back_weights(V, F, labels, front, copied, W):
+    """The weights of every back-shell point, from its front's (before the influence limit).
+
+    Parameters
+    ----------
+    V : (n,3) float array
+    F : (m,3) int array
+        The faces solved on (the backs' left out).
+    labels : (n,) int array
+        Piece of every solved point; the backs' are -1.
+    front, copied : (n,) arrays
+        :func:`front_points` and :func:`copied_backs`.
+    W : (n,J) csr matrix
+        The fronts' weights.
+
+    Returns
+    -------
+    (b,J) csr matrix, a row per back point in index order: a copy's point takes its
+    twin's row; any other takes the front's weights at its closest point on its
+    own front (its twin's where the closest face lies on another piece)
+    """
+    back = np.flatnonzero(front >= 0)
+    rows = W[front[back]].tocsr()
+    own = np.flatnonzero(~copied[back])
+    if own.size == 0:
+        return rows
+    points = back[own]
+    piece = labels[front[points]]
+    face_piece = labels[F[:, 0]]
+    fronts = np.isin(face_piece, np.unique(piece))
+    surface = BodySurface(V, F[fronts], W)
+    _, face, closest = surface.closest_points(V[points])
+    interpolated = surface.interpolate(face, surface.barycentric(face, closest))[0]
+    on_own_front = face_piece[np.flatnonzero(fronts)[face]] == piece
+    keep = np.ones(len(back))
+    keep[own[on_own_front]] = 0.0
+    pick = sp.csr_matrix((np.ones(int(on_own_front.sum())), (own[on_own_front], np.flatnonzero(on_own_front))),
+                         shape=(len(back), len(own)))
+    return (sp.diags(keep) @ rows + pick @ interpolated).tocsr()
+
+
+__all__ = ["SHELL_COVER", "SHELL_GAP", "back_weights", "copied_backs", "front_points"]

@@ -66,9 +66,11 @@ class Solve:
         """Leave back shells out of the solve; each of their points takes its front's weights at the end."""
         self.front_of = shells.front_points(self.V, normals, self.labels, self.count, self.D)
         back = self.front_of >= 0
+        self.copied_back = np.zeros(len(self.V), dtype=bool)
         if not back.any():
             return F, normals
         keep = ~back[F[:, 0]]
+        self.copied_back = shells.copied_backs(F[~keep], self.front_of, F[keep], len(self.V))
         F, self.F_oriented = F[keep], self.F_oriented[keep]
         self.F = F
         # Whole pieces leave, so the others stay as they were: renumbered, not searched again.

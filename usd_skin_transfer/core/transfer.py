@@ -1,8 +1,8 @@
 """The array front door: :func:`transfer_weights` and its :class:`TransferResult`.
 
 Stages: clean-up (weld, orient, one side of double-sided shells) → closest-point match →
-inner layers → anchors for unmatched pieces → inpainting → smoothing → relaxation → influence limiting →
-back shells take their fronts' weights → back to the original points. The state of one
+inner layers → anchors for unmatched pieces → inpainting → smoothing → relaxation → back shells take
+their fronts' weights → influence limiting → back to the original points. The state of one
 garment's solve is :class:`.solve.Solve`.
 """
 
@@ -15,7 +15,7 @@ from scipy.spatial import cKDTree
 
 from ..errors import InputError
 from ..settings import DEFAULT_SETTINGS, TOLERANCES
-from . import cleanup, influences, islands, neighbourhood, relaxation, smoothing
+from . import cleanup, influences, islands, neighbourhood, relaxation, shells, smoothing
 from .matching import BodySurface
 from .results import IslandReport, TransferResult
 from .solve import Solve, announce_stage, set_rows
@@ -123,10 +123,10 @@ def transfer_weights(V_body, F_body, W_body, V_garment, F_garment, settings=None
     W = _relaxed(state, W)
     announce_stage("influences")
     t0 = time.perf_counter()
-    W = influences.limit_influences(W, K, settings.prune)
     back = np.flatnonzero(state.front_of >= 0)
-    if back.size:  # the back of a double-sided shell moves with its front
-        W = set_rows(W, back, W[state.front_of[back]])
+    if back.size:  # the back of a double-sided shell moves with its front (limited with it: the same rows)
+        W = set_rows(W, back, shells.back_weights(state.V, state.F, state.labels, state.front_of, state.copied_back, W))
+    W = influences.limit_influences(W, K, settings.prune)
     W = _repair_empty_rows(W, state.m["weights"], K)
     state.timings["influences"] = time.perf_counter() - t0
     state.timings["total"] = time.perf_counter() - started

@@ -69,16 +69,32 @@ def distinct_faces(F):
     (k,3) int64 array, in the order of ``F``
     """
     F = np.asarray(F, dtype=np.int64)
-    corners = np.sort(F, axis=1)
-    if len(F) and int(F.max()) < 2 ** 21:  # three corners in one int64 key
-        n = int(F.max()) + 1
-        keys = (corners[:, 0] * n + corners[:, 1]) * n + corners[:, 2]
-        order = np.argsort(keys, kind="stable")
-        repeat = np.zeros(len(F), dtype=bool)
-        repeat[order[1:]] = keys[order[1:]] == keys[order[:-1]]
-        return F[~repeat]
-    _, first = np.unique(corners, axis=0, return_index=True)
-    return F[np.sort(first)]
+    if len(F) == 0:
+        return F
+    keys = corner_keys(F, int(F.max()) + 1)
+    order = np.argsort(keys, kind="stable")
+    repeat = np.zeros(len(F), dtype=bool)
+    repeat[order[1:]] = keys[order[1:]] == keys[order[:-1]]
+    return F[~repeat]
+
+
+def corner_keys(F, n):
+    """One integer per face naming its three corners, whatever their order.
+
+    Parameters
+    ----------
+    F : (m,3) int array
+    n : int
+        Number of points.
+
+    Returns
+    -------
+    (m,) int64 array: equal for faces with the same corners (comparable within one call)
+    """
+    corners = np.sort(np.asarray(F, dtype=np.int64), axis=1)
+    if n < 2 ** 21:  # three corners in one int64 key
+        return (corners[:, 0] * n + corners[:, 1]) * n + corners[:, 2]
+    return np.unique(corners, axis=0, return_inverse=True)[1].ravel()
 
 
 def inward_faces(V, F, N, labels, count, m, body, max_distance):
