@@ -139,15 +139,18 @@ def copied_backs(F_back, front, F_front, n):
     if len(F_back) == 0:
         return copied
     labels, count = cleanup.vertex_components(F_back, n)
-    face_id = corner_keys(np.vstack([F_front, front[F_back]]), n)
-    on_front = np.isin(face_id[len(F_front):], face_id[:len(F_front)])
+    keys = corner_keys(np.vstack([F_front, front[F_back]]), n)
+    front_keys, back_keys = np.sort(keys[:len(F_front)]), keys[len(F_front):]
+    # A sorted search: np.isin sorts both sides, twice the time on a large garment.
+    found = np.minimum(np.searchsorted(front_keys, back_keys), max(len(front_keys) - 1, 0))
+    on_front = front_keys[found] == back_keys if len(front_keys) else np.zeros(len(F_back), dtype=bool)
     copy_piece = np.bincount(labels[F_back[:, 0]], weights=~on_front, minlength=count) == 0
     copied[labels >= 0] = copy_piece[labels[labels >= 0]]
     return copied
 
 
-def back_weights(V, F, labels, front, copied, W):
-    """The weights of every back-shell point, from its front's (before the influence limit).
+def interpolated_backs(V, F, labels, front, copied, W):
+    """The front's weights where each point of a back that is not a copy lies on its front.
 
     Parameters
     ----------
@@ -163,28 +166,23 @@ def back_weights(V, F, labels, front, copied, W):
 
     Returns
     -------
-    (b,J) csr matrix, a row per back point in index order: a copy's point takes its
-    twin's row; any other takes the front's weights at its closest point on its
-    own front (its twin's where the closest face lies on another piece)
+    points : (q,) int64 array
+        Back points of backs that are not copies whose closest point lies on their own
+        front (the others take their twins' weights, as a copy's points do).
+    weights : (q,J) csr matrix
+        The front's weights interpolated at those closest points.
     """
-    back = np.flatnonzero(front >= 0)
-    rows = W[front[back]].tocsr()
-    own = np.flatnonzero(~copied[back])
-    if own.size == 0:
-        return rows
-    points = back[own]
+    points = np.flatnonzero((front >= 0) & ~copied)
+    if points.size == 0:
+        return points, sp.csr_matrix((0, W.shape[1]))
     piece = labels[front[points]]
     face_piece = labels[F[:, 0]]
-    fronts = np.isin(face_piece, np.unique(piece))
+    fronts = np.flatnonzero(np.isin(face_piece, np.unique(piece)))
     surface = BodySurface(V, F[fronts], W)
     _, face, closest = surface.closest_points(V[points])
-    interpolated = surface.interpolate(face, surface.barycentric(face, closest))[0]
-    on_own_front = face_piece[np.flatnonzero(fronts)[face]] == piece
-    keep = np.ones(len(back))
-    keep[own[on_own_front]] = 0.0
-    pick = sp.csr_matrix((np.ones(int(on_own_front.sum())), (own[on_own_front], np.flatnonzero(on_own_front))),
-                         shape=(len(back), len(own)))
-    return (sp.diags(keep) @ rows + pick @ interpolated).tocsr()
+    on_own_front = face_piece[fronts[face]] == piece
+    weights = surface.interpolate(face[on_own_front], surface.barycentric(face[on_own_front], closest[on_own_front]))[0]
+    return points[on_own_front], weights
 
 
-__all__ = ["SHELL_COVER", "SHELL_GAP", "back_weights", "copied_backs", "front_points"]
+__all__ = ["SHELL_COVER", "SHELL_GAP", "copied_backs", "interpolated_backs", "front_points"]

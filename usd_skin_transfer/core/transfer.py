@@ -1,8 +1,8 @@
 """The array front door: :func:`transfer_weights` and its :class:`TransferResult`.
 
 Stages: clean-up (weld, orient, one side of double-sided shells) → closest-point match →
-inner layers → anchors for unmatched pieces → inpainting → smoothing → relaxation → back shells take
-their fronts' weights → influence limiting → back to the original points. The state of one
+inner layers → anchors for unmatched pieces → inpainting → smoothing → relaxation → influence limiting →
+back shells take their fronts' weights → back to the original points. The state of one
 garment's solve is :class:`.solve.Solve`.
 """
 
@@ -123,10 +123,7 @@ def transfer_weights(V_body, F_body, W_body, V_garment, F_garment, settings=None
     W = _relaxed(state, W)
     announce_stage("influences")
     t0 = time.perf_counter()
-    back = np.flatnonzero(state.front_of >= 0)
-    if back.size:  # the back of a double-sided shell moves with its front (limited with it: the same rows)
-        W = set_rows(W, back, shells.back_weights(state.V, state.F, state.labels, state.front_of, state.copied_back, W))
-    W = influences.limit_influences(W, K, settings.prune)
+    W = _limited_with_backs(state, W, K, settings.prune)
     W = _repair_empty_rows(W, state.m["weights"], K)
     state.timings["influences"] = time.perf_counter() - t0
     state.timings["total"] = time.perf_counter() - started
@@ -146,6 +143,22 @@ def _relaxed(state, W):
                                           settings.relax_contact_reach, settings.contact_width)
     W = relaxation.relax(Q.L, W, weighted, springs, settings.solver, {})
     state.timings["relaxation"] = time.perf_counter() - t0
+    return W
+
+
+def _limited_with_backs(state, W, K, prune):
+    """``W`` cut to K influences, and every back shell's rows from its front's (:mod:`.shells`).
+
+    A back that copies its front takes its twins' limited rows; one meshed on its own, the
+    front's weights where it lies on it, limited in turn.
+    """
+    own, own_weights = shells.interpolated_backs(state.V, state.F, state.labels, state.front_of, state.copied_back, W)
+    W = influences.limit_influences(W, K, prune)
+    back = np.flatnonzero(state.front_of >= 0)
+    if back.size:
+        W = set_rows(W, back, W[state.front_of[back]])
+    if own.size:
+        W = set_rows(W, own, influences.limit_influences(own_weights, K, prune))
     return W
 
 
