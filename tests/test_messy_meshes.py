@@ -12,7 +12,17 @@ import scipy.sparse as sp
 from hypothesis import HealthCheck, example, given, settings, strategies as st
 
 from meshes import body_weights, grid_tube
-from messy_meshes import DEFECTS, loose_points, messy_garment, moved_off, welded_patch_inside_out, zero_area_faces
+from messy_meshes import (
+    DEFECTS,
+    loose_points,
+    messy_garment,
+    moved_off,
+    needle_fan,
+    nonmanifold_edges,
+    slivers,
+    welded_patch_inside_out,
+    zero_area_faces,
+)
 from usd_skin_transfer import TransferSettings, transfer_weights
 from usd_skin_transfer.core import BodySurface, inpainting, laplacian
 from usd_skin_transfer.errors import InputError
@@ -34,9 +44,25 @@ def assert_binds(result, n):
 @given(seed=st.integers(0, 2**32 - 1), defects=defect_lists, solver=st.sampled_from(["auto", "scipy"]))
 # A patch welded after loose points: the generator once picked a point in no face.
 @example(seed=795873, defects=[loose_points, welded_patch_inside_out, loose_points, moved_off], solver="auto")
+# A fan of needles 1e-8 wide whose region a float could not factor (found by a random run).
+@example(seed=106311754, defects=[needle_fan, slivers, nonmanifold_edges, welded_patch_inside_out], solver="auto")
 def test_messy_garments_bind_validly(seed, defects, solver):
     V, F = messy_garment(seed, defects)
     assert_binds(transfer_weights(None, None, None, V, F, TransferSettings(solver=solver), body=BODY), len(V))
+
+
+def test_a_region_a_float_cannot_factor_is_factored_with_a_weak_spring(caplog):
+    V, F = messy_garment(106311754, [needle_fan, slivers, nonmanifold_edges, welded_patch_inside_out])
+    with caplog.at_level("WARNING", logger="usd_skin_transfer.core.inpainting"):
+        shifted = transfer_weights(None, None, None, V, F, body=BODY)
+    assert "could not be factored as it is" in caplog.text
+    assert_binds(shifted, len(V))
+    # The LU solve factors it as it is: the two differ only on the needles' points, whose
+    # weights no float resolves (each lies within 1e-7 of the size from another point).
+    lu = transfer_weights(None, None, None, V, F, TransferSettings(solver="scipy"), body=BODY).weights
+    differ = np.abs(shifted.weights - lu).max(axis=1) > 1e-3
+    gaps = np.sort(np.linalg.norm(V[differ][:, None] - V[None], axis=2), axis=1)[:, 1]
+    assert 0 < differ.sum() < 20 and gaps.max() < 1e-7 * np.linalg.norm(np.ptp(V, axis=0))
 
 
 @pytest.mark.parametrize("defect", DEFECTS, ids=lambda d: d.__name__)

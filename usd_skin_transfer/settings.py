@@ -29,6 +29,9 @@ class Tolerances:
     degenerate_area: float = 1e-14
     #: Floor on Voronoi mass (× mean vertex area) so M⁻¹ stays finite.
     mass_floor: float = 1e-8
+    #: A region's system that a float cannot factor (a fan of needles) is factored again
+    #: with this share of its own diagonal added, as a spring (see ``core.inpainting``).
+    factor_shift: float = 1e-10
     #: Edge lengths grow until every triangle's inequality holds with this slack
     #: (× the mean edge length): Sharp & Crane's intrinsic mollification, which
     #: keeps the Laplacian negative semi-definite on slivers and collapsed faces.

@@ -20,6 +20,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
 
+from ..settings import TOLERANCES
 from . import cholesky, cleanup, laplacian
 
 log = logging.getLogger(__name__)
@@ -101,7 +102,7 @@ def _region_positions(Q_uu):
     return big
 
 
-def inpaint(Q, known_weights, unknown, solver="auto", timings=None, prior=None):
+def inpaint(Q, known_weights, unknown, solver="auto", timings=None, prior=None, targets=None):
     """Inpaint the unknown rows: Q_uu X = −Q_uk W_k, per region, active joints only.
 
     With a ``prior``, row i also pays p_i·|x_i − c_i|² over the joints active on
@@ -124,6 +125,9 @@ def inpaint(Q, known_weights, unknown, solver="auto", timings=None, prior=None):
         (right-hand sides, solves, scatter).
     prior : tuple, optional
         ``(p, C)``: (n,) non-negative strengths and (n,J) csr target weights.
+    targets : (n,J) csr matrix, optional
+        Weights a region whose system a float cannot factor is held toward, weakly
+        (:func:`_shifted`); by default the prior's targets, else none (toward zero).
 
     Returns
     -------
@@ -131,6 +135,7 @@ def inpaint(Q, known_weights, unknown, solver="auto", timings=None, prior=None):
         Solved weights of the unknown rows, in ``np.flatnonzero(unknown)`` order.
     """
     timings = {} if timings is None else timings
+    targets = prior[1] if targets is None and prior is not None else targets
     clock = _Clock(timings)
     n, n_joints = known_weights.shape
     unknown_idx = np.flatnonzero(unknown)
@@ -147,10 +152,13 @@ def inpaint(Q, known_weights, unknown, solver="auto", timings=None, prior=None):
             system, rhs, active = _region_system(Q_u[positions], unknown_idx[positions], known_only, prior)
             clock.lap("solve")
             if active.size:
-                pending.append((positions, active, rhs, pool.submit(cholesky.factorize, system, solver)))
+                pending.append((positions, system, rhs, active, pool.submit(cholesky.factorize, system, solver)))
                 clock.lap("factorization")  # inline: the factorisation itself; pooled: nothing yet
-        for positions, active, rhs, factor in pending:
-            solve = factor.result()
+        for positions, system, rhs, active, factor in pending:
+            try:
+                solve = factor.result()
+            except ArithmeticError:
+                solve, rhs, active = _shifted(system, rhs, unknown_idx[positions], targets, solver)
             clock.lap("factorization")
             blocks.append(_dense_rows_as_csr(solve(rhs[:, active]), active, n_joints))
             placed.append(positions)
@@ -165,6 +173,32 @@ def inpaint(Q, known_weights, unknown, solver="auto", timings=None, prior=None):
         where[np.concatenate([order, np.flatnonzero(~solved)])] = np.arange(unknown_idx.size)
         X = stacked[where]
     return X
+
+
+def _shifted(system, rhs, rows, targets, solver):
+    """The region factored again with a spring of ``TOLERANCES.factor_shift`` × its own diagonal.
+
+    The system is positive definite, but where a stiff cluster of points (a fan of needles
+    1e-8 wide) hangs on the rest by weak edges, its rows span more digits than a float
+    holds and the factorisation meets a negative pivot. The spring, relative to each row's
+    own diagonal, pulls toward ``targets`` (rows summing to 1), so the solution moves by
+    about that share where the system is well posed, and is held to the targets only
+    along the directions a float could not resolve.
+
+    Returns
+    -------
+    solve : callable
+    rhs : (r,J) csc matrix
+    active : (a,) int array
+    """
+    spring = TOLERANCES.factor_shift * system.diagonal()
+    log.warning("a region of %d points could not be factored as it is (look for fans of needle triangles); "
+                "it is factored with a spring of %g of its diagonal", len(rows), TOLERANCES.factor_shift)
+    pull = sp.diags(spring)
+    rhs = sp.csc_matrix(rhs + pull @ targets[rows]) if targets is not None else rhs
+    rhs.eliminate_zeros()
+    active = np.flatnonzero(np.diff(rhs.indptr))
+    return cholesky.factorize(system + pull, solver), rhs, active
 
 
 def _dense_rows_as_csr(X, columns, n_columns):

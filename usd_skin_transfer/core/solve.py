@@ -172,7 +172,8 @@ class Solve:
         Q = self.inpainting_operator()
         self.regions.add(unknown)
         try:
-            X = inpainting.inpaint(Q, self.W, unknown, self.settings.solver, self.timings, self._prior())
+            X = inpainting.inpaint(Q, self.W, unknown, self.settings.solver, self.timings, self._prior(),
+                                   targets=self.m["weights"])
         except ArithmeticError as exc:  # a region's system is singular: only broken geometry does that
             raise MeshError(f"the inpainting system of {int(unknown.sum())} points cannot be solved ({exc}); "
                             "look for collapsed or overlapping faces") from exc
