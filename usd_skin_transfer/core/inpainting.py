@@ -152,12 +152,14 @@ def inpaint(Q, known_weights, unknown, solver="auto", timings=None, prior=None, 
             system, rhs, active = _region_system(Q_u[positions], unknown_idx[positions], known_only, prior)
             clock.lap("solve")
             if active.size:
-                pending.append((positions, system, rhs, active, pool.submit(cholesky.factorize, system, solver)))
+                pending.append((positions, active, rhs, pool.submit(cholesky.factorize, system, solver)))
                 clock.lap("factorization")  # inline: the factorisation itself; pooled: nothing yet
-        for positions, system, rhs, active, factor in pending:
+            del system  # only its factorisation needs it (at 1M, 100 MiB of the peak)
+        for positions, active, rhs, factor in pending:
             try:
                 solve = factor.result()
-            except ArithmeticError:
+            except ArithmeticError:  # built again: keeping every region's system would raise the peak
+                system, rhs, _ = _region_system(Q_u[positions], unknown_idx[positions], known_only, prior)
                 solve, rhs, active = _shifted(system, rhs, unknown_idx[positions], targets, solver)
             clock.lap("factorization")
             blocks.append(_dense_rows_as_csr(solve(rhs[:, active]), active, n_joints))
