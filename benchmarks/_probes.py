@@ -16,6 +16,7 @@ import numpy as np
 import _hoods
 from _cases import Mesh
 from usd_skin_transfer.core import BodySurface
+from usd_skin_transfer.core.geometry import split_in_four
 from usd_skin_transfer.quality.metrics import matching_distance
 
 
@@ -35,15 +36,8 @@ def subdivide(points, faces, values=()):
     faces : (4m,3) int64 array
     values : list of (n+e,k) arrays
     """
-    F = np.asarray(faces, dtype=np.int64)
-    edges = np.sort(np.concatenate([F[:, [1, 2]], F[:, [2, 0]], F[:, [0, 1]]]), axis=1)
-    unique, inverse = np.unique(edges, axis=0, return_inverse=True)
-    mid = len(points) + inverse.reshape(3, -1).T            # (m,3): midpoint opposite each corner
-    a, b, c = F.T
-    ma, mb, mc = mid.T
-    new_faces = np.vstack([np.column_stack(t) for t in ((a, mc, mb), (b, ma, mc), (c, mb, ma), (ma, mb, mc))])
-    new_points = np.vstack([points, 0.5 * (points[unique[:, 0]] + points[unique[:, 1]])])
-    new_values = [np.vstack([v, 0.5 * (v[unique[:, 0]] + v[unique[:, 1]])]) for v in values]
+    new_points, new_faces, halved = split_in_four(points, faces)
+    new_values = [np.vstack([v, 0.5 * (v[halved[:, 0]] + v[halved[:, 1]])]) for v in values]
     return new_points, new_faces, new_values
 
 

@@ -8,6 +8,7 @@ new ``(V, F)`` with that defect added; none of them makes the mesh invalid
 import numpy as np
 
 from meshes import grid_tube
+from usd_skin_transfer.core.geometry import split_in_four
 
 
 def _diagonal(V):
@@ -110,25 +111,13 @@ def double_sided_shell(rng, V, F):
     return np.vstack([V, V - offset * N]), np.vstack([F, F[:, ::-1] + len(V)])
 
 
-def _split_once(V, F):
-    """Every triangle split in four at its edges' midpoints (any mesh: libigl's upsample needs a manifold one)."""
-    F = np.asarray(F, dtype=np.int64)
-    edges = np.sort(np.concatenate([F[:, [1, 2]], F[:, [2, 0]], F[:, [0, 1]]]), axis=1)
-    unique, index = np.unique(edges, axis=0, return_inverse=True)
-    mid = len(V) + index.ravel().reshape(3, -1).T  # the midpoint opposite each corner
-    Vs = np.vstack([V, 0.5 * (V[unique[:, 0]] + V[unique[:, 1]])])
-    a, b, c = F.T
-    ma, mb, mc = mid.T
-    return Vs, np.vstack([np.stack(t, axis=1) for t in ((a, mc, mb), (b, ma, mc), (c, mb, ma), (ma, mb, mc))])
-
-
 def back_shell_of_its_own(rng, V, F):
     """A patch of up to 100 faces again behind the surface, wound the other way and meshed on its own (split once),
     1e-3 to 1e-7 inwards."""
     centres = V[F].mean(axis=1)
     patch = np.argsort(np.linalg.norm(centres - centres[rng.integers(len(F))], axis=1))[:int(rng.integers(1, 101))]
     used, local = np.unique(F[patch], return_inverse=True)
-    Vs, Fs = _split_once(V[used], local.reshape(-1, 3))
+    Vs, Fs, _ = split_in_four(V[used], local.reshape(-1, 3))  # libigl's upsample crashes on non-manifold input
     offset = _diagonal(V) * 10.0 ** -rng.integers(3, 8)
     N = Vs - V.mean(axis=0)
     N /= np.linalg.norm(N, axis=1, keepdims=True) + 1e-30

@@ -89,3 +89,19 @@ def test_vertex_normals_unused_point_is_zero():
     pts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [5, 5, 5]], float)
     n = vertex_normals(pts, np.array([[0, 1, 2]]))
     np.testing.assert_allclose(n[3], 0)
+
+
+def test_split_in_four_keeps_the_surface_on_a_fin():
+    # Two triangles on one edge and a third on it too (a fin): that edge is split once for all three.
+    V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, -1, 0], [0.5, 0, 1]], dtype=float)
+    F = np.array([[0, 1, 2], [1, 0, 3], [0, 1, 4]])
+    P, F4, halved = geometry.split_in_four(V, F)
+
+    def normals(P, F):  # area-weighted face normals
+        return 0.5 * np.cross(P[F[:, 1]] - P[F[:, 0]], P[F[:, 2]] - P[F[:, 0]])
+
+    assert len(P) == len(V) + 7 and len(F4) == 12 and np.array_equal(P[:len(V)], V)
+    assert np.allclose(P[len(V):], V[halved].mean(axis=1))
+    # Each face's four children cover it and are wound as it is.
+    assert np.allclose(normals(P, F4).reshape(4, -1, 3).sum(axis=0), normals(V, F))
+    assert (np.einsum("ij,ij->i", normals(P, F4), np.tile(normals(V, F), (4, 1))) > 0).all()

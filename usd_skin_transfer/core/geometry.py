@@ -170,3 +170,30 @@ def mesh_edges(faces):
     half = np.sort(np.stack([F, np.roll(F, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
     edges, inverse = np.unique(half, axis=0, return_inverse=True)
     return edges, inverse.reshape(-1, 3)
+
+
+def split_in_four(points, faces):
+    """Every triangle split into four at its edge midpoints; the surface does not move.
+
+    Any mesh: edges shared by three faces or more are split once, for all of them.
+
+    Parameters
+    ----------
+    points : (n, 3) float array
+    faces : (m, 3) int array
+
+    Returns
+    -------
+    points : (n + E, 3) float64 array
+        The originals first, then the midpoint of each of :func:`mesh_edges`'s edges.
+    faces : (4m, 3) int64 array
+        Wound as the faces they split.
+    edges : (E, 2) int64 array
+        The edge each new point halves, in their order.
+    """
+    P = np.asarray(points, dtype=np.float64)
+    edges, face_edges = mesh_edges(faces)
+    a, b, c = np.asarray(faces, dtype=np.int64).T
+    mc, ma, mb = (len(P) + face_edges).T  # the midpoints of v0 v1, v1 v2 and v2 v0
+    new_faces = np.vstack([np.column_stack(t) for t in ((a, mc, mb), (b, ma, mc), (c, mb, ma), (ma, mb, mc))])
+    return np.vstack([P, 0.5 * (P[edges[:, 0]] + P[edges[:, 1]])]), new_faces, edges
