@@ -96,12 +96,12 @@ def test_a_back_copied_face_for_face_takes_its_twins_weights_exactly():
     labels, count = cleanup.vertex_components(F2, len(V2))
     front = shells.front_points(V2, vertex_normals(V2, F2), labels, count, _D(Vg))
     n = len(Vg)
-    assert shells.copied_backs(F2[len(Fg):], front, Fg, len(V2))[n:].all()
+    assert shells.copied_backs(F2[len(Fg):], front, Fg, labels, count)[n:].all()
     own_V, own_F, n = _own_back(0.001)
     labels, count = cleanup.vertex_components(own_F, len(own_V))
     front = shells.front_points(own_V, vertex_normals(own_V, own_F), labels, count, _D(own_V))
     assert (front[n:] >= 0).all()
-    assert not shells.copied_backs(own_F[2 * 160 * 119:], front, own_F[:2 * 160 * 119], len(own_V)).any()
+    assert not shells.copied_backs(own_F[2 * 160 * 119:], front, own_F[:2 * 160 * 119], labels, count).any()
 
 
 @pytest.mark.parametrize("layer", ["facing the same way", "beside it", "farther than the gap"])

@@ -116,7 +116,7 @@ def _lying_on(V, N, points, fronts, members, trees, gap):
     return None
 
 
-def copied_backs(F_back, front, F_front, n):
+def copied_backs(F_back, front, F_front, labels, count):
     """Which back-shell points belong to a back that copies its front face for face.
 
     Parameters
@@ -127,26 +127,22 @@ def copied_backs(F_back, front, F_front, n):
         :func:`front_points`: each back point's front twin, -1 elsewhere.
     F_front : (m,3) int array
         The faces kept in the solve (the fronts' among them).
-    n : int
-        Number of points.
+    labels : (n,) int array
+        Piece of every vertex, backs included (:func:`.cleanup.vertex_components`).
+    count : int
 
     Returns
     -------
     (n,) bool array: points of a back piece whose every face, its corners taken to
     their twins, is a face of the front (either winding)
     """
-    copied = np.zeros(n, dtype=bool)
-    if len(F_back) == 0:
-        return copied
-    labels, count = cleanup.vertex_components(F_back, n)
-    keys = corner_keys(np.vstack([F_front, front[F_back]]), n)
+    keys = corner_keys(np.vstack([F_front, front[F_back]]), len(front))
     front_keys, back_keys = np.sort(keys[:len(F_front)]), keys[len(F_front):]
     # A sorted search: np.isin sorts both sides, twice the time on a large garment.
     found = np.minimum(np.searchsorted(front_keys, back_keys), max(len(front_keys) - 1, 0))
     on_front = front_keys[found] == back_keys if len(front_keys) else np.zeros(len(F_back), dtype=bool)
     copy_piece = np.bincount(labels[F_back[:, 0]], weights=~on_front, minlength=count) == 0
-    copied[labels >= 0] = copy_piece[labels[labels >= 0]]
-    return copied
+    return (front >= 0) & copy_piece[np.maximum(labels, 0)]
 
 
 def interpolated_backs(V, F, labels, front, copied, W):

@@ -70,7 +70,7 @@ class Solve:
         if not back.any():
             return F, normals
         keep = ~back[F[:, 0]]
-        self.copied_back = shells.copied_backs(F[~keep], self.front_of, F[keep], len(self.V))
+        self.copied_back = shells.copied_backs(F[~keep], self.front_of, F[keep], self.labels, self.count)
         F, self.F_oriented = F[keep], self.F_oriented[keep]
         self.F = F
         # Whole pieces leave, so the others stay as they were: renumbered, not searched again.
