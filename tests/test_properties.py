@@ -11,16 +11,28 @@ BODY_W = body_weights(BODY_V)
 GARMENT_V, GARMENT_F = grid_tube(24, 16, 0.16, 0.7, flare=0.15, y0=0.15)
 
 
-def perturbed(data):
-    """Flip, drop and duplicate randomly, return (V, F)."""
-    rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1), label="seed"))
+def perturbed_garment(seed, flip_fraction, drop_fraction, duplicates):
+    """The garment with faces flipped, dropped and points duplicated at random, (V, F)."""
+    rng = np.random.default_rng(seed)
     F = GARMENT_F.copy()
-    flip = rng.random(len(F)) < data.draw(st.floats(0, 1), label="flip fraction")
+    flip = rng.random(len(F)) < flip_fraction
     F[flip] = F[flip, ::-1]
-    F = F[rng.random(len(F)) >= data.draw(st.floats(0, 0.3), label="drop fraction")]
-    dup = rng.choice(len(GARMENT_V), data.draw(st.integers(0, 20), label="duplicates"))
-    V = np.vstack([GARMENT_V, GARMENT_V[dup]])
-    return V, F
+    F = F[rng.random(len(F)) >= drop_fraction]
+    dup = rng.choice(len(GARMENT_V), duplicates)
+    return np.vstack([GARMENT_V, GARMENT_V[dup]]), F
+
+
+def perturbed(data):
+    """:func:`perturbed_garment` of drawn values."""
+    return perturbed_garment(data.draw(st.integers(0, 2**32 - 1), label="seed"),
+                             data.draw(st.floats(0, 1), label="flip fraction"),
+                             data.draw(st.floats(0, 0.3), label="drop fraction"),
+                             data.draw(st.integers(0, 20), label="duplicates"))
+
+
+def moved_weights(V, F, R, t, scale):
+    """Weights of the garment and the body moved rigidly and scaled together, (n,J)."""
+    return transfer_weights((BODY_V @ R.T + t) * scale, BODY_F, BODY_W, (V @ R.T + t) * scale, F).weights
 
 
 def assert_valid(W, n, K):
@@ -39,8 +51,7 @@ def test_perturbed_garments_stay_valid_and_invariant(data):
     t = np.array(data.draw(st.tuples(*[st.floats(-10, 10)] * 3), label="translation"))
     base = transfer_weights(BODY_V, BODY_F, BODY_W, V, F)
     assert_valid(base.weights, len(V), base.max_influences)
-    moved = transfer_weights((BODY_V @ R.T + t) * scale, BODY_F, BODY_W, (V @ R.T + t) * scale, F)
-    assert np.abs(moved.weights - base.weights).max() < 1e-6
+    assert np.abs(moved_weights(V, F, R, t, scale) - base.weights).max() < 1e-6
     rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1), label="renumbering"))
     points = rng.permutation(len(V))
     new_id = np.argsort(points)
@@ -48,3 +59,14 @@ def test_perturbed_garments_stay_valid_and_invariant(data):
     # the relative winding of patches joined only at a vertex (cleanup.oriented_faces).
     renumbered = transfer_weights(BODY_V, BODY_F, BODY_W, V[points], np.roll(new_id[F], 1, axis=1))
     assert np.abs(renumbered.weights[new_id] - base.weights).max() < 1e-9
+
+
+def test_a_patch_at_right_angles_to_the_body_keeps_its_winding_under_rotation():
+    # Found by hypothesis: a patch whose one near point's normal is at a right angle to the
+    # body voted -5e-15 as it lay and +1e-13 rotated 1°, so it was turned in one and not the
+    # other, and a neighbour's weights moved by 0.015.
+    V, F = perturbed_garment(7656472, 0.21883527495367844, 0.2566732467487908, 1)
+    R = rotation((0.15391162012473614, 0.0, -0.20719291316173138), 1.0)
+    t = np.array([0.0, -5.099744826658593, -6.2908619892409945])
+    base = transfer_weights(BODY_V, BODY_F, BODY_W, V, F)
+    assert np.abs(moved_weights(V, F, R, t, 629.7710155826102) - base.weights).max() < 1e-6

@@ -40,6 +40,9 @@ class Tolerances:
     weight_floor: float = 0.01
     #: A vertex normal shorter than this fraction of its faces' summed normals is undefined.
     normal_cancellation: float = 1e-6
+    #: Normals whose cosine is smaller than this are at a right angle: such a point
+    #: votes for neither winding, whatever the rounding of a rotation leaves.
+    right_angle: float = 1e-9
     #: Relative difference under which two distances count as a tie.
     tie: float = 1e-9
     #: |row sum − 1| allowed in a written binding.

@@ -243,7 +243,7 @@ def match(body, V_garment, N_garment, max_distance, max_angle, allow_flipped):
     sq_dist, face, point = body.closest_points(V_garment)
     bary = body.barycentric(face, point)
     weights, body_normals = body.interpolate(face, bary)
-    cos = np.einsum("ij,ij->i", N_garment, body_normals)
+    cos = normal_cosines(N_garment, body_normals)
     within_distance = sq_dist <= max_distance * max_distance
     within_angle = angle_ok(cos, N_garment, body_normals, max_angle, allow_flipped)
     return {
@@ -255,6 +255,23 @@ def match(body, V_garment, N_garment, max_distance, max_angle, allow_flipped):
         "matched": within_distance & within_angle,
         "inside": np.einsum("ij,ij->i", V_garment - point, body_normals) < 0,
     }
+
+
+def normal_cosines(N_a, N_b):
+    """Cosine between each pair of unit normals, exactly 0 within ``TOLERANCES.right_angle`` of a right angle.
+
+    Parameters
+    ----------
+    N_a, N_b : (n,3) float arrays
+
+    Returns
+    -------
+    cos : (n,) float array
+    """
+    cos = np.einsum("ij,ij->i", N_a, N_b)
+    # Its sign decides a piece's winding: a right angle's must not be rounding's.
+    cos[np.abs(cos) < TOLERANCES.right_angle] = 0.0
+    return cos
 
 
 def angle_ok(cos, N_a, N_b, max_angle, allow_flipped):

@@ -26,7 +26,7 @@ import igl
 import numpy as np
 
 from . import cleanup, layers
-from .matching import vertex_normals
+from .matching import normal_cosines, vertex_normals
 
 
 def one_sided_faces(V, F):
@@ -232,7 +232,7 @@ def turned_faces(V, F, N, cos, turn, body):
         N_turned[joining] = vertex_normals(V, F_turned)[joining]
         _, face, point = body.closest_points(V[joining])
         body_normals = body.interpolate(face, body.barycentric(face, point))[1]
-        cos_turned[joining] = np.einsum("ij,ij->i", N_turned[joining], body_normals)
+        cos_turned[joining] = normal_cosines(N_turned[joining], body_normals)
     return F_turned, N_turned, cos_turned
 
 
