@@ -1,6 +1,7 @@
 """Property test: perturbed garments keep valid weights; scale, rigid motion and renumbering change nothing."""
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from meshes import body_weights, grid_tube, rotation
@@ -61,12 +62,26 @@ def test_perturbed_garments_stay_valid_and_invariant(data):
     assert np.abs(renumbered.weights[new_id] - base.weights).max() < 1e-9
 
 
-def test_a_patch_at_right_angles_to_the_body_keeps_its_winding_under_rotation():
-    # Found by hypothesis: a patch whose one near point's normal is at a right angle to the
-    # body voted -5e-15 as it lay and +1e-13 rotated 1°, so it was turned in one and not the
-    # other, and a neighbour's weights moved by 0.015.
-    V, F = perturbed_garment(7656472, 0.21883527495367844, 0.2566732467487908, 1)
-    R = rotation((0.15391162012473614, 0.0, -0.20719291316173138), 1.0)
-    t = np.array([0.0, -5.099744826658593, -6.2908619892409945])
+
+# Rigid motions random runs found to change the weights, each (garment, axis, angle, translation, scale).
+FOUND = {
+    # A patch whose one near point's normal is at a right angle to the body voted -5e-15
+    # as it lay and +1e-13 rotated 1°: it was turned in one and not the other.
+    "patch_at_a_right_angle": ((7656472, 0.21883527495367844, 0.2566732467487908, 1),
+                               (0.15391162012473614, 0.0, -0.20719291316173138), 1.0,
+                               (0.0, -5.099744826658593, -6.2908619892409945), 629.7710155826102),
+    # A piece of four points with no match copies the nearest weighted points, two of them
+    # equidistant on the grid: the k-d tree picked one as it lay and the other moved.
+    "equidistant_nearest_part": ((2720715156, 0.9480010778171196, 0.27077651349121296, 5),
+                                 (-0.058239813093293735, -0.24591290204992755, -0.5408318477755625),
+                                 326.021171855724, (3.122026676600658, -3.319844835387819, 6.075504843089988),
+                                 0.08974623122597594),
+}
+
+
+@pytest.mark.parametrize("name", FOUND)
+def test_rigid_motions_found_to_change_weights_no_longer_do(name):
+    garment, axis, angle, t, scale = FOUND[name]
+    V, F = perturbed_garment(*garment)
     base = transfer_weights(BODY_V, BODY_F, BODY_W, V, F)
-    assert np.abs(moved_weights(V, F, R, t, 629.7710155826102) - base.weights).max() < 1e-6
+    assert np.abs(moved_weights(V, F, rotation(axis, angle), np.array(t), scale) - base.weights).max() < 1e-6

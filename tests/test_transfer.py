@@ -178,6 +178,15 @@ def test_piece_far_beyond_D_is_bound_rigidly_to_its_closest_approach():
     assert_valid(result, len(Vt))
 
 
+def test_a_detached_piece_shares_its_tied_closest_approaches_so_a_rigid_motion_changes_nothing():
+    Vb, Fb, Wb, _, _ = body_and_garment()
+    Vt, Ft = grid_tube(20, 6, 0.6, 0.2, y0=0.4)  # a hoop around the body: a ring of equal approaches
+    result = transfer_weights(Vb, Fb, Wb, Vt, Ft)
+    R = rotation((0.3, 1.0, 0.2), 37.0)
+    moved = transfer_weights(Vb @ R.T + 1.5, Fb, Wb, Vt @ R.T + 1.5, Ft)
+    assert np.abs(moved.weights - result.weights).max() < 1e-9
+
+
 @pytest.mark.parametrize("policy, expected", [("closest-point", "closest-point"), ("relax", "nearest-body"),
                                               ("nearest-part", "nearest-part")])
 def test_island_policy_setting(policy, expected):

@@ -24,6 +24,7 @@ of those weighted parts and the body, and solved.
 """
 
 import numpy as np
+import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
 from ..settings import TOLERANCES
@@ -52,6 +53,38 @@ def relax_angle_anchors(piece, within_distance, masked):
     anchors : (a,) int array, possibly empty
     """
     return piece[within_distance[piece] & ~masked[piece]]
+
+
+# Nearest weighted points looked at for each point (equidistant ones share the copy).
+_TIED_NEIGHBOURS = 8
+
+
+def nearest_shares(V_from, V_query):
+    """Each query point's distance to its nearest ``V_from`` point, and who shares its copy.
+
+    Equidistant nearest points (a regular grid) share the copy equally, so rounding
+    under a rigid motion cannot pick a different one.
+
+    Parameters
+    ----------
+    V_from : (k,3) float array, k ≥ 1
+    V_query : (q,3) float array
+
+    Returns
+    -------
+    dist : (q,) float array
+    shares : (q,k) csr matrix
+        Rows summing to 1 over each query's tied nearest points.
+    """
+    k = min(_TIED_NEIGHBOURS, len(V_from))
+    dist, nearest = cKDTree(V_from).query(V_query, k=k)
+    dist, nearest = dist.reshape(len(V_query), k), nearest.reshape(len(V_query), k)
+    tied = dist <= dist[:, :1] * (1.0 + TOLERANCES.tie) + np.finfo(float).tiny
+    share = tied / tied.sum(axis=1, keepdims=True)
+    rows = np.repeat(np.arange(len(V_query)), k)
+    shares = sp.csr_matrix((share.ravel(), (rows, nearest.ravel())), shape=(len(V_query), len(V_from)))
+    shares.eliminate_zeros()
+    return dist[:, 0], shares
 
 
 def nearest_body_anchors(piece, sq_dist, max_distance):
@@ -135,6 +168,14 @@ def anchor_unmatched_pieces(state):
         state.solve(orphan)
 
 
+def _closest_copy(piece, m, count):
+    """(count,J) csr: ``count`` copies of the weights of the piece's points nearest the body, ties shared."""
+    sq = m["sq_dist"][piece]
+    tied = piece[sq <= sq.min() * (1.0 + TOLERANCES.tie) ** 2 + np.finfo(float).tiny]
+    mean = sp.csr_matrix(m["weights"][tied].mean(axis=0))
+    return mean[np.zeros(count, dtype=np.int64)]
+
+
 def _anchor_orphans(state, policy, pieces, orphan):
     """Anchor every orphan piece to the nearer of the weighted garment and the body, in one wave.
 
@@ -144,23 +185,23 @@ def _anchor_orphans(state, policy, pieces, orphan):
     weighted = np.flatnonzero(state.known & (state.labels >= 0))
     members = np.concatenate([pieces[c] for c in orphan])
     if weighted.size:
-        dist, nearest = cKDTree(state.V[weighted]).query(state.V[members])
+        dist, shares = nearest_shares(state.V[weighted], state.V[members])
+        copied = (shares @ state.W[weighted]).tocsr()
     else:
-        dist, nearest = np.full(members.size, np.inf), np.zeros(members.size, dtype=np.int64)
+        dist, copied = np.full(members.size, np.inf), None
     at = 0
     for c in orphan:
         piece = pieces[c]
-        d, src = dist[at:at + piece.size], nearest[at:at + piece.size]
+        d, own = dist[at:at + piece.size], np.arange(at, at + piece.size)
         at += piece.size
         part_gap = float(d.min())
         body_anchors, body_gap = nearest_body_anchors(piece, state.m["sq_dist"], state.D)
         name = choose_fallback(policy, part_gap, body_gap, state.D)
         if name == POLICY_DETACHED:
-            closest = piece[np.argmin(state.m["sq_dist"][piece])]
-            state.anchor(piece, state.m["weights"][np.full(piece.size, closest)], name, c, body_gap)
+            state.anchor(piece, _closest_copy(piece, state.m, piece.size), name, c, body_gap)
         elif name == POLICY_NEAREST_PART:
             near = d <= part_gap + state.D
-            state.anchor(piece[near], state.W[weighted[src[near]]], name, c, part_gap)
+            state.anchor(piece[near], copied[own[near]], name, c, part_gap)
         elif name == POLICY_CLOSEST_POINT:
             state.anchor(piece, state.m["weights"][piece], name, c, body_gap)
         else:

@@ -10,8 +10,6 @@ import logging
 import time
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.spatial import cKDTree
 
 from ..errors import InputError
 from ..settings import DEFAULT_SETTINGS, TOLERANCES
@@ -35,29 +33,15 @@ def _validate_garment(V, F):
     return V, F
 
 
-# Nearest weighted points looked at for a point in no face (ties are shared).
-_TIED_NEIGHBOURS = 8
-
-
 def _unreferenced_weights(state):
-    """Points in no face copy the nearest weighted garment point (or the body).
-
-    Equidistant nearest points (a regular grid) share the copy equally, so
-    rounding under a rigid motion cannot pick a different one.
-    """
+    """Points in no face copy the nearest weighted garment point (or the body), ties shared."""
     loose = np.flatnonzero((state.labels < 0) & (state.front_of < 0))
     if loose.size == 0:
         return
     weighted = np.flatnonzero(state.labels >= 0)
     if weighted.size:
-        k = min(_TIED_NEIGHBOURS, weighted.size)
-        dist, nearest = cKDTree(state.V[weighted]).query(state.V[loose], k=k)
-        dist, nearest = dist.reshape(loose.size, k), nearest.reshape(loose.size, k)
-        tied = dist <= dist[:, :1] * (1.0 + TOLERANCES.tie) + np.finfo(float).tiny
-        share = tied / tied.sum(axis=1, keepdims=True)
-        rows = np.repeat(np.arange(loose.size), k)
-        blend = sp.csr_matrix((share.ravel(), (rows, weighted[nearest].ravel())), shape=(loose.size, len(state.V)))
-        state.W = set_rows(state.W, loose, (blend @ state.W).tocsr())
+        _, shares = islands.nearest_shares(state.V[weighted], state.V[loose])
+        state.W = set_rows(state.W, loose, (shares @ state.W[weighted]).tocsr())
     else:
         state.W = set_rows(state.W, loose, state.m["weights"][loose])
     state.fallback[loose] = True
