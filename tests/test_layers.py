@@ -7,7 +7,7 @@ import scipy.sparse as sp
 from pxr import Sdf, Usd
 
 import usdbuild
-from meshes import body_weights, grid_tube, hemmed_tube, sphere, tube_body
+from meshes import body_weights, grid_tube, hemmed_tube, rotation, sphere, tube_body
 from usd_skin_transfer import TransferSettings, transfer_stage, transfer_weights
 from usd_skin_transfer.core import layers, rays
 from usd_skin_transfer.core.matching import BodySurface
@@ -252,3 +252,23 @@ def test_only_an_inner_layer_in_contact_copies_the_body(facing_radius, in_contac
     inner = facing & (V[:, 1] > 0.11) & (V[:, 1] < 0.29)
     assert result.rejected_angle[inner].all() != in_contact
     assert result.inner_layer[inner].all() if in_contact else not result.inner_layer.any()
+
+
+def test_a_ray_through_the_rim_of_the_outer_layer_meets_it_however_the_garment_is_turned():
+    # A solidified garment's layers have their points in line, so a ray from the inner
+    # rim runs exactly through the outer rim: straight, or tilted only one way, it passed
+    # either side of it as a rotation rounded it.
+    x, y = np.meshgrid(np.linspace(0.0, 1.0, 5), np.linspace(0.0, 1.0, 5))
+    sheet = np.stack([x.ravel(), y.ravel(), np.full(25, 0.1)], axis=1)
+    quads = [(5 * r + c, 5 * r + c + 1, 5 * (r + 1) + c + 1, 5 * (r + 1) + c) for r in range(4) for c in range(4)]
+    F = np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))])  # wound along +z, with the ray
+    V = np.vstack([sheet, [[0.5, 1.0, 0.0]]])  # the inner rim's point under the outer rim's
+    far_body = np.array([[50.0, 50.0, 50.0], [51.0, 50.0, 50.0], [50.0, 51.0, 50.0]])
+    met = []
+    for seed in range(40):
+        R = rotation(tuple(np.random.default_rng(seed).uniform(-1, 1, 3)), 360.0 * seed / 40)
+        N = np.zeros((26, 3))
+        N[25] = -(R @ [0.0, 0.0, 1.0])
+        garment, body = rays.RayTarget(V @ R.T, F), rays.RayTarget(far_body @ R.T, np.array([[0, 1, 2]]))
+        met.append(bool(layers.outer_layer_behind(garment, N, np.array([25]), 0.5, body)[0][0]))
+    assert all(met)

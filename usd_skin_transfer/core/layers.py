@@ -39,6 +39,9 @@ LAYER_REACH = 2.0
 SAME_BODY_SHARE = 0.5
 #: Share of a point's mesh neighbours that must be matched for it to be kept.
 NEIGHBOUR_SUPPORT = 0.5
+# Ways a missed ray is tilted, in turn (radians about it): a third of a turn apart, so
+# one of them points onto any sheet whose rim the ray grazes.
+_TILT_TURNS = np.arange(3) * (2 * np.pi / 3)
 
 
 def outer_layer_behind(garment, N, points, reach, body):
@@ -65,10 +68,16 @@ def outer_layer_behind(garment, N, points, reach, body):
     behind = -N[points]
     origins = garment.V[points] + (TOLERANCES.ray_offset * reach) * behind
     layered, missed, t = _layer_behind(garment, body, origins, behind, reach)
-    if missed.any():  # a ray exactly through a mesh edge can slip between its faces: tilt it once
-        tilted = rays.tilted(behind[missed])
-        layered[missed], _, t_tilted = _layer_behind(garment, body, origins[missed], tilted, reach)
-        behind[missed], t[missed] = tilted, t_tilted
+    # A ray exactly through a mesh edge can slip between its faces, and one through a rim
+    # (a solidified garment's layers have their points in line) may pass either side of it:
+    # tilted every way in turn, it meets the layer whichever way a rotation rounds it.
+    straight = behind.copy()
+    for turn in _TILT_TURNS:
+        if not missed.any():
+            break
+        rows = np.flatnonzero(missed)
+        behind[rows] = rays.tilted(straight[rows], turn)
+        layered[rows], missed[rows], t[rows] = _layer_behind(garment, body, origins[rows], behind[rows], reach)
     outer = origins + np.where(np.isfinite(t), t, 0.0)[:, None] * behind
     return layered, outer
 

@@ -113,12 +113,25 @@ def faces_near(V, F, points, radius):
     return np.flatnonzero(marked[cell_of][F[:, 0]])
 
 
-def tilted(directions):
-    """Directions turned by about 1e-3 rad, off any mesh-aligned edge a ray ran along."""
+def tilted(directions, turn=0.0):
+    """Directions turned by about 1e-3 rad, off any mesh-aligned edge a ray ran along.
+
+    Parameters
+    ----------
+    directions : (q,3) float array
+        Unit directions.
+    turn : float
+        Which way to tilt, in radians about each direction.
+
+    Returns
+    -------
+    (q,3) float array of unit directions
+    """
     axis = np.eye(3)[np.argmin(np.abs(directions), axis=1)]
     side = np.cross(directions, axis)
     side /= np.linalg.norm(side, axis=1, keepdims=True)
-    turned = directions + 1e-3 * side
+    offset = np.cos(turn) * side + np.sin(turn) * np.cross(directions, side)
+    turned = directions + 1e-3 * offset
     return turned / np.linalg.norm(turned, axis=1, keepdims=True)
 
 
