@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from meshes import body_and_garment, grid_tube
+from meshes import body_and_garment, grid_tube, rotation
 from usd_skin_transfer.core import cholesky, influences, inpainting, laplacian, neighbourhood, smoothing
 from usd_skin_transfer.core.matching import BodySurface, vertex_normals
 
@@ -158,6 +158,17 @@ def test_vertex_normals_point_outwards_on_tube():
     radial = V.copy()
     radial[:, 1] = 0
     assert np.all(np.einsum("ij,ij->i", N, radial) > 0)
+
+
+def test_a_point_only_on_a_face_of_collinear_points_has_no_normal():
+    # Its face's normal is rounding's: normalised, it pointed anywhere, and elsewhere rotated.
+    V, F = grid_tube(16, 5, 1.0, 1.0)
+    a, b = F[7, 0], F[7, 1]
+    V = np.vstack([V, (V[a] + V[b]) / 2])
+    F = np.vstack([F, [[a, len(V) - 1, b]]])
+    for R in (np.eye(3), rotation((0.3, -0.7, 0.2), 71.0)):
+        N = vertex_normals(V @ R.T, F)
+        assert np.all(N[-1] == 0.0) and np.allclose(np.linalg.norm(N[:-1], axis=1), 1.0)
 
 
 def test_weld_map_matches_brute_force_with_clusters_of_copies():

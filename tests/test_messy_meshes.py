@@ -11,15 +11,19 @@ import pytest
 import scipy.sparse as sp
 from hypothesis import HealthCheck, example, given, settings, strategies as st
 
-from meshes import body_weights, grid_tube
+from meshes import body_weights, grid_tube, rotation
 from messy_meshes import (
     DEFECTS,
+    bowtie,
+    double_sided_shell,
+    flipped_faces,
     loose_points,
     messy_garment,
     moved_off,
     needle_fan,
     nonmanifold_edges,
     slivers,
+    tiny_pieces,
     welded_patch_inside_out,
     zero_area_faces,
 )
@@ -70,6 +74,36 @@ def test_each_defect_alone_binds_validly(defect):
     for seed in range(5):
         V, F = messy_garment(seed, [defect])
         assert_binds(transfer_weights(None, None, None, V, F, body=BODY), len(V))
+
+
+# Messy garments random runs found to change their weights when moved rigidly with the
+# body: (seed, defects, axis, angle, translation, scale).
+MOVED = {
+    # The point a face on collinear points adds had that face's rounding for a normal.
+    "collinear_face_normal": (994788118, [bowtie, flipped_faces, zero_area_faces],
+                              (-0.2639414060196694, -0.9959475839713956, -0.6138342392647977), 356.7103844073145,
+                              (5.7386856365281, -7.574377452576759, -5.484573695797312), 11.67632588449641),
+    "collinear_face_on_a_double_sided_shell": (
+        934593487, [double_sided_shell, zero_area_faces, welded_patch_inside_out],
+        (-0.5812197435815987, 0.7613726266539167, 0.3627402335281231), 97.75585204331323,
+        (5.412316261888375, -4.725355819363188, 8.211213844791978), 0.13376291321873962),
+    # Sunk into the body, the tube's top ring looks across it at the far wall's rim: the ray
+    # met it as it lay and passed over it moved.
+    "ray_through_the_far_rim": (2386136666, [moved_off, tiny_pieces],
+                                (0.848842213843128, 0.22897670317804852, 0.053622630423579176), 307.8568720700868,
+                                (-4.343043245207374, 2.6229351497788613, -8.745742322878147), 0.6388487869836027),
+}
+
+
+@pytest.mark.parametrize("name", MOVED)
+def test_messy_garments_found_to_change_when_moved_no_longer_do(name):
+    seed, defects, axis, angle, t, scale = MOVED[name]
+    V, F = messy_garment(seed, defects)
+    R = rotation(axis, angle)
+    W = body_weights(BODY_V)
+    base = transfer_weights(BODY_V, BODY_F, W, V, F).weights
+    moved = transfer_weights((BODY_V @ R.T + t) * scale, BODY_F, W, (V @ R.T + np.array(t)) * scale, F).weights
+    assert np.abs(moved - base).max() < 1e-6
 
 
 @settings(max_examples=40, deadline=None)

@@ -27,7 +27,7 @@ QUERY_CHUNK = 32_768
 
 
 def vertex_normals(V, F):
-    """Area-weighted vertex normals; vertices in no (non-degenerate) face get zero.
+    """Area-weighted vertex normals; vertices in no face of positive area get zero.
 
     Parameters
     ----------
@@ -45,9 +45,12 @@ def vertex_normals(V, F):
     else:
         N, magnitude = _face_normal_sums(V, F)
     length = np.linalg.norm(N, axis=1, keepdims=True)
-    # Opposite faces around a vertex cancel; normalising the rounding residue
-    # would give a random direction, so such normals count as undefined.
-    defined = length[:, 0] > TOLERANCES.normal_cancellation * magnitude
+    # Opposite faces around a vertex cancel, and faces on collinear points have only
+    # rounding for a normal; normalising such a residue would give a random direction
+    # (another under a rotation), so such normals count as undefined.
+    diagonal = np.linalg.norm(np.ptp(V, axis=0)) if len(V) else 0.0
+    degenerate = magnitude <= 2.0 * TOLERANCES.degenerate_area * diagonal * diagonal
+    defined = (length[:, 0] > TOLERANCES.normal_cancellation * magnitude) & ~degenerate
     return np.divide(N, length, out=np.zeros_like(N), where=defined[:, None])
 
 
