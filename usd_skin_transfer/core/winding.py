@@ -25,6 +25,7 @@ at a point or along an edge of three faces were each wound on their own.
 import igl
 import numpy as np
 
+from ..settings import TOLERANCES
 from . import cleanup, layers
 from .matching import normal_cosines, vertex_normals
 
@@ -149,7 +150,16 @@ def _votes(labels, count, m, max_distance):
     away = np.bincount(labels[near], weights=np.maximum(-cos[near], 0.0), minlength=count)
     beyond = ~m["within_distance"] & (m["sq_dist"] <= (layers.LAYER_REACH * max_distance) ** 2) & (labels >= 0)
     beyond_vote = np.bincount(labels[beyond], weights=cos[beyond], minlength=count)
-    return facing - away, (facing < 2.0 * away) | (beyond_vote < 0)
+    return _tied_to_zero(facing - away, facing + away), (facing < 2.0 * away) | (beyond_vote < 0)
+
+
+def _tied_to_zero(vote, magnitude):
+    """``vote`` ((count,) float), 0 where it is within rounding of a tie among votes summing to ``magnitude``.
+
+    Points facing the body and away from it by the same cosines cancel; what is
+    left is rounding's, and a rotation would round it the other way.
+    """
+    return np.where(np.abs(vote) <= TOLERANCES.tie * magnitude, 0.0, vote)
 
 
 def inward_pieces(V, F, N, labels, count, m, body, max_distance, face_labels, votes):
@@ -194,7 +204,7 @@ def inward_pieces(V, F, N, labels, count, m, body, max_distance, face_labels, vo
         if points.size:
             layered = points[layers.layered_points(V, faces, normals, points, body, max_distance)[0]]
             vote -= np.bincount(labels[layered], weights=cos[layered], minlength=count)
-    turn = vote < 0
+    turn = _tied_to_zero(vote, np.bincount(labels[near], weights=np.abs(cos[near]), minlength=count)) < 0
     candidates = np.flatnonzero(turn)
     if candidates.size:
         turn[candidates] = ~(enclosed_volumes(V, F, face_labels, candidates) > 0)
