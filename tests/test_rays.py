@@ -1,9 +1,11 @@
 """Rays cast at a mesh: first hits against a brute-force cast, the face culling, and which rays enter."""
 
 import numpy as np
+import pytest
 
 from meshes import grid_tube, sphere
 from usd_skin_transfer.core import rays
+from usd_skin_transfer.core.matching import face_normals
 
 
 def _brute_first_hits(V, F, origins, directions, max_t):
@@ -54,6 +56,27 @@ def test_first_hits_agree_with_a_brute_force_ray_cast():
     empty = target.first_hits(np.zeros((0, 3)), np.zeros((0, 3)), 1.0)
     assert empty[0].size == 0 and empty[1].size == 0
     assert rays.RayTarget(V, F[:0]).first_hits(origins, directions, 1.0)[0].max() == -1
+
+
+@pytest.mark.parametrize("size", [1e-1, 1e-3, 1e-5, 1e3])
+def test_first_hits_agree_with_a_brute_force_ray_cast_at_any_size(size):
+    # libigl misses triangles of a doubled area below 1e-6: at a thousandth of this tube's
+    # size (a dense garment in metres), every one of them.
+    V, F = grid_tube(20, 12, 0.3, 1.0)
+    origins, directions = ray_queries(7, 300)
+    target = rays.RayTarget(V * size, F)
+    face, t = target.first_hits(origins * size, directions, 10.0 * size)
+    brute_face, brute_t = _brute_first_hits(V, F, origins, directions, 10.0)
+    assert np.array_equal(face, brute_face)
+    assert np.allclose(t[face >= 0] / size, brute_t[face >= 0], rtol=1e-6)
+
+
+def test_ray_scale_is_a_power_of_two_only_for_small_triangles():
+    V, F = grid_tube(20, 12, 30.0, 100.0)  # in centimetres: doubled areas of 79
+    assert rays.ray_scale(V, F) == 1.0 and rays.ray_scale(V, F[:0]) == 1.0
+    scale = rays.ray_scale(V * 1e-5, F)
+    assert np.log2(scale) == np.round(np.log2(scale))
+    assert 1.0 <= np.median(np.linalg.norm(face_normals(V * 1e-5 / scale, F), axis=1)) < 4.0
 
 
 def test_faces_near_keeps_every_face_a_short_ray_can_reach():

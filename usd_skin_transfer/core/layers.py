@@ -120,7 +120,7 @@ def another_part_behind(V, N, points, body, max_distance):
         return np.zeros(0, dtype=bool)
     directions = -N[points]
     origins = V[points] + (TOLERANCES.ray_offset * max_distance) * directions
-    target = rays.RayTarget(body.V, body.F, body.igl_tree())
+    target = body.ray_target()
     face, _ = target.first_hits(origins, directions, np.inf)
     return rays.entering(target, face, directions)
 
@@ -191,7 +191,7 @@ def layered_points(V, F, N, points, body, max_distance):
     """
     reach = LAYER_REACH * max_distance
     garment = rays.RayTarget(V, F[rays.faces_near(V, F, points, reach)])
-    return outer_layer_behind(garment, N, points, reach, rays.RayTarget(body.V, body.F, body.igl_tree()))
+    return outer_layer_behind(garment, N, points, reach, body.ray_target())
 
 
 def inner_layer_points(V, F, N, m, body, max_distance, max_angle, contact_distance):

@@ -116,7 +116,7 @@ class BodySurface:
         self.W = _as_sparse_weights(W, len(self.V))
         self.N = vertex_normals(self.V, self.F)
         self.max_influences = int(max(1, np.diff(self.W.indptr).max(initial=1)))
-        self._tree = self._compiled_tree = None
+        self._tree = self._compiled_tree = self._ray_target = None
 
     @property
     def n_joints(self):
@@ -159,6 +159,15 @@ class BodySurface:
             self._tree = igl.AABB()
             self._tree.init(self.V, self.F)
         return self._tree
+
+    def ray_target(self):
+        """The body as a :class:`.rays.RayTarget` (built on first need, sharing :meth:`igl_tree` where it can)."""
+        if self._ray_target is None:
+            from .rays import RayTarget, ray_scale  # rays measures faces with this module's face_normals
+
+            scale = ray_scale(self.V, self.F)
+            self._ray_target = RayTarget(self.V, self.F, self.igl_tree() if scale == 1.0 else None, scale)
+        return self._ray_target
 
     def compiled_tree(self):
         """The compiled tree of :func:`.closest_loops.bvh_nodes` (built on first need)."""

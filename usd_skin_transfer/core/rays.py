@@ -12,6 +12,8 @@ from .matching import face_normals
 
 # Grids for the face culling stay below this many cells (more: no culling).
 _MAX_CELLS = 2e7
+# Doubled triangle area from which libigl's rays (which miss below 1e-6) need no scaling.
+_LEAST_CAST_AREA = 1e-2
 
 
 class RayTarget:
@@ -21,20 +23,29 @@ class RayTarget:
     :mod:`.closest_loops` (2M triangles: 1.8 against 3.2 s to build, 0.17
     against 0.32 s for 100k rays), so rays use it at every size.
 
+    libigl misses a triangle whose doubled area (times the cosine of the ray's
+    incidence) is below 10⁻⁶ in the mesh's own units: every triangle of a garment of
+    a million points in metres. So a mesh of small triangles is cast at scaled up by a
+    power of two (:func:`ray_scale`), which rounds nothing.
+
     Parameters
     ----------
     V : (n,3) float array
     F : (m,3) int array
     tree : igl.AABB, optional
-        Already built on (V, F).
+        Already built on (V, F); used where the mesh needs no scaling.
+    scale : float, optional
+        :func:`ray_scale` of (V, F), where it is known.
     """
 
-    def __init__(self, V, F, tree=None):
+    def __init__(self, V, F, tree=None, scale=None):
         self.V = np.ascontiguousarray(V, dtype=np.float64)
         self.F = np.ascontiguousarray(F, dtype=np.int64).reshape(-1, 3)
-        if tree is None and len(self.F):
+        self.scale = ray_scale(self.V, self.F) if scale is None else scale
+        self._V_cast = self.V if self.scale == 1.0 else self.V / self.scale
+        if len(self.F) and (tree is None or self.scale != 1.0):
             tree = igl.AABB()
-            tree.init(self.V, self.F)
+            tree.init(self._V_cast, self.F)
         self._tree = tree
 
     def first_hits(self, origins, directions, max_t):
@@ -51,13 +62,36 @@ class RayTarget:
         face : (q,) int64 array, -1 where nothing is hit
         t : (q,) float64 array, inf where nothing is hit
         """
-        O = np.ascontiguousarray(origins, dtype=np.float64).reshape(-1, 3)
+        O = np.ascontiguousarray(origins, dtype=np.float64).reshape(-1, 3) / self.scale
         Dir = np.ascontiguousarray(directions, dtype=np.float64).reshape(-1, 3)
         if len(O) == 0 or len(self.F) == 0:
             return np.full(len(O), -1, dtype=np.int64), np.full(len(O), np.inf)
-        face, t, _ = self._tree.intersect_ray_first(self.V, self.F, O, Dir, float(max_t))
+        face, t, _ = self._tree.intersect_ray_first(self._V_cast, self.F, O, Dir, float(max_t) / self.scale)
         face = np.asarray(face, dtype=np.int64)
-        return face, np.where(face >= 0, np.asarray(t, dtype=np.float64), np.inf)
+        return face, np.where(face >= 0, np.asarray(t, dtype=np.float64) * self.scale, np.inf)
+
+
+def ray_scale(V, F):
+    """The power of two to divide a mesh by so that libigl's rays see its triangles.
+
+    1 where the median triangle's doubled area is at least ``_LEAST_CAST_AREA``;
+    otherwise the power of two that brings it to between 1 and 4.
+
+    Parameters
+    ----------
+    V : (n,3) float array
+    F : (m,3) int array
+
+    Returns
+    -------
+    scale : float, a power of two
+    """
+    if len(F) == 0:
+        return 1.0
+    doubled = np.median(np.linalg.norm(face_normals(V, F), axis=1))
+    if doubled >= _LEAST_CAST_AREA or not doubled > 0:  # a mesh of no area has nothing to see at any scale
+        return 1.0
+    return float(2.0 ** np.floor(0.5 * np.log2(doubled)))
 
 
 def entering(target, face, directions):
@@ -135,4 +169,4 @@ def tilted(directions, turn=0.0):
     return turned / np.linalg.norm(turned, axis=1, keepdims=True)
 
 
-__all__ = ["RayTarget", "entering", "faces_near", "tilted"]
+__all__ = ["RayTarget", "entering", "faces_near", "ray_scale", "tilted"]
