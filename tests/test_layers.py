@@ -37,6 +37,18 @@ def test_facing_of_a_hem_is_matched_as_an_inner_layer():
     assert off.rejected_angle[inner].all() and off.inpainted[inner].all()
 
 
+@pytest.mark.parametrize("size", [1e-3, 1e3])
+def test_a_hem_is_found_at_any_size(size):
+    # At a thousandth of its size (a dense garment in metres) libigl's rays met none of its faces.
+    Vb, Fb, Wb = tube_body()
+    V, F, facing = hemmed_tube()
+    as_modelled = transfer_weights(Vb, Fb, Wb, V, F)
+    resized = transfer_weights(Vb * size, Fb, Wb, V * size, F)
+    assert as_modelled.inner_layer.sum() > 0
+    assert np.array_equal(resized.inner_layer, as_modelled.inner_layer)
+    assert np.abs(resized.weights - as_modelled.weights).max() < 1e-6
+
+
 def test_inner_layer_copies_the_body_under_it():
     Vb, Fb, Wb = tube_body()
     V, F, facing = hemmed_tube()
