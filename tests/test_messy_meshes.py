@@ -106,6 +106,21 @@ def test_messy_garments_found_to_change_when_moved_no_longer_do(name):
     assert np.abs(moved - base).max() < 1e-6
 
 
+@pytest.mark.parametrize("seed, defects", [
+    (1595821680, [nonmanifold_edges, double_sided_shell]),  # a shell and its back, as many points each
+    (7562531, [moved_off, tiny_pieces, tiny_pieces]),  # two tiny triangles, each the other's back
+], ids=["double_sided_shell", "tiny_backs"])
+def test_which_of_two_equal_shells_is_the_front_does_not_follow_the_points_order(seed, defects):
+    V, F = messy_garment(seed, defects)
+    W = body_weights(BODY_V)
+    base = transfer_weights(BODY_V, BODY_F, W, V, F).weights
+    for order in range(3):
+        points = np.random.default_rng(order).permutation(len(V))
+        new_id = np.argsort(points)
+        renumbered = transfer_weights(BODY_V, BODY_F, W, V[points], new_id[F]).weights
+        assert np.abs(renumbered[new_id] - base).max() < 1e-9
+
+
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), defects=defect_lists)
 def test_laplacian_is_negative_semidefinite_and_every_face_point_has_area(seed, defects):

@@ -35,7 +35,7 @@ _SAMPLES = 8
 def front_points(V, N, labels, count, max_distance):
     """For every point of a back shell, its front's nearest point.
 
-    Pieces are taken largest first (index order among equals); a piece whose points
+    Pieces are taken largest first (among equals, the one facing out first); a piece whose points
     lie, at least ``SHELL_COVER`` of them, within ``SHELL_GAP`` × D of one piece
     already kept, with normals facing the other way, is that piece's back shell. The
     pieces compared are those near a few points of each (a back shell lies on its
@@ -64,7 +64,7 @@ def front_points(V, N, labels, count, max_distance):
     sizes = np.array([m.size for m in members])
     candidates = _neighbouring_pieces(V, labels, members, sizes, gap)
     rank = np.empty(count, dtype=np.int64)
-    rank[np.lexsort((np.arange(count), -sizes))] = np.arange(count)
+    rank[np.lexsort((np.arange(count), -_outwardness(V, N, labels, count), -sizes))] = np.arange(count)
     kept, trees = np.zeros(count, dtype=bool), {}
     for p in np.argsort(rank):
         fronts = [q for q in candidates[p] if kept[q] and rank[q] < rank[p]]
@@ -75,6 +75,18 @@ def front_points(V, N, labels, count, max_distance):
         else:
             front[members[p]] = twin
     return front
+
+
+def _outwardness(V, N, labels, count):
+    """(count,) how far each piece's normals point away from the garment's centre, on average.
+
+    Of a shell and its back, which have as many points, the front is the one facing
+    out: a choice the points' order does not make.
+    """
+    face_on = labels >= 0
+    away = np.einsum("ij,ij->i", V[face_on] - V.mean(axis=0), N[face_on])
+    return np.bincount(labels[face_on], weights=away, minlength=count) / np.maximum(
+        np.bincount(labels[face_on], minlength=count), 1)
 
 
 def _neighbouring_pieces(V, labels, members, sizes, gap):
