@@ -14,7 +14,9 @@ from hypothesis import HealthCheck, example, given, settings, strategies as st
 from meshes import body_weights, grid_tube, rotation
 from messy_meshes import (
     DEFECTS,
+    back_shell_of_its_own,
     bowtie,
+    coincident_faces,
     double_sided_shell,
     flipped_faces,
     loose_points,
@@ -92,6 +94,12 @@ MOVED = {
     "ray_through_the_far_rim": (2386136666, [moved_off, tiny_pieces],
                                 (0.848842213843128, 0.22897670317804852, 0.053622630423579176), 307.8568720700868,
                                 (-4.343043245207374, 2.6229351497788613, -8.745742322878147), 0.6388487869836027),
+    # A face listed twice, its patch then wound across the edges of four faces, met a ray
+    # at one distance facing both ways, and the tree chose which one by rounding.
+    "coincident_faces_wound_apart": (
+        1373524900, [back_shell_of_its_own, coincident_faces],
+        (-0.3885223466452734, -0.534281660158983, 0.5609300967592536), 224.329331554336,
+        (3.6638941960297107, 1.5606294772971356, -7.3007969535688755), 63.83131933559659),
 }
 
 

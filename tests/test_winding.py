@@ -199,7 +199,7 @@ def test_distinct_faces_keeps_the_first_of_coincident_faces_like_a_loop(offset):
     F = rng.integers(0, 12, size=(300, 3)) + offset
     F = F[(F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 0] != F[:, 2])]
     F = np.vstack([F, F[:40, ::-1], np.roll(F[40:60], 1, axis=1)])  # reversed and rotated repeats
-    assert np.array_equal(winding.distinct_faces(F), _brute_distinct(F))
+    assert np.array_equal(cleanup.distinct_faces(F), _brute_distinct(F))
 
 
 @pytest.mark.parametrize("shell", ["shared points", "its own points"])

@@ -30,7 +30,7 @@ Measured on the evaluation cases in docs/quality.md.
 import numpy as np
 
 from ..settings import TOLERANCES
-from . import neighbourhood, rays
+from . import cleanup, neighbourhood, rays
 from .matching import face_normals
 
 #: How far behind a point its outer layer may lie, in D.
@@ -190,7 +190,9 @@ def layered_points(V, F, N, points, body, max_distance):
     outer : (q,3) float array, as :func:`outer_layer_behind`'s
     """
     reach = LAYER_REACH * max_distance
-    garment = rays.RayTarget(V, F[rays.faces_near(V, F, points, reach)])
+    # Coincident faces wound apart (a face listed twice, its patch then oriented across a
+    # non-manifold edge) meet a ray at one distance, facing both ways: only the first counts.
+    garment = rays.RayTarget(V, cleanup.distinct_faces(F[rays.faces_near(V, F, points, reach)]))
     return outer_layer_behind(garment, N, points, reach, body.ray_target())
 
 

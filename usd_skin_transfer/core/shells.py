@@ -22,7 +22,6 @@ from scipy.spatial import cKDTree
 
 from . import cleanup
 from .matching import BodySurface
-from .winding import corner_keys
 
 #: How far a back shell may lie from its front, in D.
 SHELL_GAP = 0.1
@@ -148,7 +147,7 @@ def copied_backs(F_back, front, F_front, labels, count):
     (n,) bool array: points of a back piece whose every face, its corners taken to
     their twins, is a face of the front (either winding)
     """
-    keys = corner_keys(np.vstack([F_front, front[F_back]]), len(front))
+    keys = cleanup.corner_keys(np.vstack([F_front, front[F_back]]), len(front))
     front_keys, back_keys = np.sort(keys[:len(F_front)]), keys[len(F_front):]
     # A sorted search: np.isin sorts both sides, twice the time on a large garment.
     found = np.minimum(np.searchsorted(front_keys, back_keys), max(len(front_keys) - 1, 0))

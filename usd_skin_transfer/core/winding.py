@@ -51,51 +51,11 @@ def one_sided_faces(V, F):
     N = vertex_normals(V, oriented)
     # Only cancelled normals (or points in no face) make the search for coincident faces worth it.
     if len(F) and not N.any(axis=1).all():
-        distinct = distinct_faces(F)
+        distinct = cleanup.distinct_faces(F)
         if len(distinct) < len(F):
             F, oriented = distinct, cleanup.oriented_faces(distinct)
             N = vertex_normals(V, oriented)
     return F, oriented, N
-
-
-def distinct_faces(F):
-    """``F`` with each set of three corners once: the first of coincident faces, whatever its winding.
-
-    Parameters
-    ----------
-    F : (m,3) int array
-
-    Returns
-    -------
-    (k,3) int64 array, in the order of ``F``
-    """
-    F = np.asarray(F, dtype=np.int64)
-    if len(F) == 0:
-        return F
-    keys = corner_keys(F, int(F.max()) + 1)
-    order = np.argsort(keys, kind="stable")
-    repeat = np.zeros(len(F), dtype=bool)
-    repeat[order[1:]] = keys[order[1:]] == keys[order[:-1]]
-    return F[~repeat]
-
-
-def corner_keys(F, n):
-    """One integer per face naming its three corners, whatever their order.
-
-    Parameters
-    ----------
-    F : (m,3) int array
-    n : int
-        Number of points.
-
-    Returns
-    -------
-    (m,) int64 array: equal for faces with the same corners (comparable within one call)
-    """
-    corners = np.sort(np.asarray(F, dtype=np.int64), axis=1)
-    if n < 2 ** 21:  # three corners in one int64 key
-        return (corners[:, 0] * n + corners[:, 1]) * n + corners[:, 2]
-    return np.unique(corners, axis=0, return_inverse=True)[1].ravel()
 
 
 def inward_faces(V, F, N, labels, count, m, body, max_distance):
