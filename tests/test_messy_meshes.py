@@ -63,12 +63,15 @@ def test_a_region_a_float_cannot_factor_is_factored_with_a_weak_spring(caplog):
         shifted = transfer_weights(None, None, None, V, F, body=BODY)
     assert "could not be factored as it is" in caplog.text
     assert_binds(shifted, len(V))
-    # The LU solve factors it as it is: the two differ only on the needles' points, whose
-    # weights no float resolves (each lies within 1e-7 of the size from another point).
-    lu = transfer_weights(None, None, None, V, F, TransferSettings(solver="scipy"), body=BODY).weights
-    differ = np.abs(shifted.weights - lu).max(axis=1) > 1e-3
+    # Whether the LU solve factors it as it is depends on SuperLU's pivoting (scipy 1.17 finds
+    # it exactly singular); either way it binds, and the two differ only on the needles'
+    # points, whose weights no float resolves (each within 1e-7 of the size from another).
+    lu = transfer_weights(None, None, None, V, F, TransferSettings(solver="scipy"), body=BODY)
+    assert_binds(lu, len(V))
+    differ = np.abs(shifted.weights - lu.weights).max(axis=1) > 1e-3
     gaps = np.sort(np.linalg.norm(V[differ][:, None] - V[None], axis=2), axis=1)[:, 1]
-    assert 0 < differ.sum() < 20 and gaps.max() < 1e-7 * np.linalg.norm(np.ptp(V, axis=0))
+    assert differ.sum() < 20 and np.all(gaps < 1e-7 * np.linalg.norm(np.ptp(V, axis=0)))
+
 
 
 @pytest.mark.parametrize("defect", DEFECTS, ids=lambda d: d.__name__)

@@ -50,6 +50,14 @@ def test_indefinite_matrix_raises_and_wrong_shapes_are_refused():
         factor.solve(np.ones((3, 1)))
 
 
+@pytest.mark.parametrize("solver", ["cholmod", "scipy"])
+def test_a_singular_system_is_an_arithmetic_error_with_either_solver(solver):
+    # The inpainting factors such a region again with a spring; SuperLU's own error would
+    # instead refuse the garment.
+    with pytest.raises(ArithmeticError):
+        cholesky.factorize(sp.csc_matrix(np.ones((2, 2))), solver)
+
+
 def test_factorisations_in_threads_agree_with_one_at_a_time():
     _, Q, unknown = region_system()
     u = np.flatnonzero(unknown)

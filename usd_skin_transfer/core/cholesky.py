@@ -49,6 +49,11 @@ def factorize(A, solver="auto"):
     solve : callable
         ``solve(B)`` with B an (r,k) scipy.sparse matrix or array, returns the
         (r,k) float64 array X with A X = B.
+
+    Raises
+    ------
+    ArithmeticError
+        Where the factorisation breaks down (a pivot not positive, or zero), with either solver.
     """
     if solver == "auto":
         solver = "cholmod" if _kvxopt_cholmod is not None else "scipy"
@@ -56,7 +61,10 @@ def factorize(A, solver="auto"):
         if _kvxopt_cholmod is None:
             raise RuntimeError("solver 'cholmod' needs kvxopt (pip install kvxopt)")
         return cholmod.Factor(A).solve if cholmod.available() else _factor_cholmod(A)
-    lu = spla.splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A", options={"SymmetricMode": True})
+    try:
+        lu = spla.splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A", options={"SymmetricMode": True})
+    except RuntimeError as exc:  # SuperLU's "exactly singular": CHOLMOD's negative pivot, found by LU
+        raise ArithmeticError(f"matrix is singular ({exc})") from exc
     return lambda B: lu.solve(B.toarray() if sp.issparse(B) else np.asarray(B, dtype=np.float64))
 
 
