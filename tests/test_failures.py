@@ -241,6 +241,17 @@ def test_garment_inside_an_excluded_instance_is_left_alone(tmp_path):
     assert [(g.path, g.status) for g in report.garments] == [("/Char/Garments/Inst/Belt", "excluded")]
 
 
+def _shirt_with_inpainted_points(path):
+    """The sample character with every third shirt point marked to be inpainted, saved to ``path``."""
+    stage = usdbuild.make_character().stage
+    shirt = UsdGeom.Mesh(stage.GetPrimAtPath("/Char/Garments/Shirt"))
+    n = len(shirt.GetPointsAttr().Get())
+    mask = UsdGeom.PrimvarsAPI(shirt).CreatePrimvar("skinTransfer:inpaintMask", Sdf.ValueTypeNames.FloatArray,
+                                                    UsdGeom.Tokens.vertex)
+    mask.Set([1.0 if i % 3 == 0 else 0.0 for i in range(n)])
+    stage.GetRootLayer().Export(str(path))
+
+
 def test_singular_inpainting_system_is_a_clear_error_naming_the_prim(tmp_path, capsys, monkeypatch):
     from usd_skin_transfer.core import cholesky
     from usd_skin_transfer.errors import MeshError
@@ -249,13 +260,7 @@ def test_singular_inpainting_system_is_a_clear_error_naming_the_prim(tmp_path, c
         raise ArithmeticError("matrix is not positive definite")
 
     src = tmp_path / "char.usda"
-    stage = usdbuild.make_character().stage
-    shirt = UsdGeom.Mesh(stage.GetPrimAtPath("/Char/Garments/Shirt"))
-    n = len(shirt.GetPointsAttr().Get())
-    mask = UsdGeom.PrimvarsAPI(shirt).CreatePrimvar("skinTransfer:inpaintMask", Sdf.ValueTypeNames.FloatArray,
-                                                    UsdGeom.Tokens.vertex)
-    mask.Set([1.0 if i % 3 == 0 else 0.0 for i in range(n)])  # points that must be inpainted
-    stage.GetRootLayer().Export(str(src))
+    _shirt_with_inpainted_points(src)
     before = snapshot(tmp_path)
     monkeypatch.setattr(cholesky, "factorize", singular)
     with pytest.raises(MeshError, match="^</Char/Garments/Shirt>: the inpainting system of .* cannot be solved"):
@@ -263,3 +268,52 @@ def test_singular_inpainting_system_is_a_clear_error_naming_the_prim(tmp_path, c
     code, line = _error_line(capsys, [str(src)])
     assert code == 1 and "</Char/Garments/Shirt>: the inpainting system" in line
     assert snapshot(tmp_path) == before
+
+
+
+def test_a_region_factored_with_the_spring_is_a_warning_naming_the_prim(tmp_path, capsys, monkeypatch, caplog):
+    from usd_skin_transfer.core import cholesky
+
+    factorize, calls = cholesky.factorize, []
+
+    def first_fails(A, solver="auto"):  # as a fan of needles makes CHOLMOD meet a negative pivot
+        calls.append(A.shape)
+        if len(calls) == 1:
+            raise ArithmeticError("matrix is not positive definite")
+        return factorize(A, solver)
+
+    src = tmp_path / "char.usda"
+    _shirt_with_inpainted_points(src)
+    monkeypatch.setattr(cholesky, "factorize", first_fails)
+    with caplog.at_level("WARNING", logger="usd_skin_transfer"):
+        report = transfer_stage(src, tmp_path / "out.usda")
+    assert [g.status for g in report.garments if g.path == "/Char/Garments/Shirt"] == ["bound"]
+    spring = [r.getMessage() for r in caplog.records if "could not be factored" in r.getMessage()]
+    assert len(spring) == 1 and spring[0].startswith("</Char/Garments/Shirt>: a region of ")
+    calls.clear()
+    assert main([str(src), "-o", str(tmp_path / "out2.usda")]) == 0
+    assert "usdskintransfer: WARNING: </Char/Garments/Shirt>: a region of " in capsys.readouterr().err
+
+
+def test_garments_transferred_in_threads_each_name_their_own(caplog):
+    import threading
+
+    from usd_skin_transfer.core import inpainting
+    from usd_skin_transfer.usd.garment_logging import naming_garment
+
+    both_inside = threading.Barrier(2)
+
+    def transfer(path):
+        with naming_garment(path):
+            both_inside.wait()
+            inpainting.log.warning("a warning about %s", path.rsplit("/", 1)[-1])
+
+    with caplog.at_level("WARNING", logger="usd_skin_transfer"):
+        threads = [threading.Thread(target=transfer, args=(p,)) for p in ("/A/Shirt", "/B/Hat")]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        inpainting.log.warning("outside any garment")
+    assert sorted(r.getMessage() for r in caplog.records) == [
+        "</A/Shirt>: a warning about Shirt", "</B/Hat>: a warning about Hat", "outside any garment"]

@@ -21,6 +21,7 @@ from ..core.surface_cache import SURFACES, surface_key
 from ..errors import AuthoringError, SkinTransferError, prim_message
 from ..quality.report import GarmentReport, selection_label
 from . import authoring, meshdata, provenance, schema, variants
+from .garment_logging import naming_garment
 
 log = logging.getLogger(__name__)
 
@@ -213,13 +214,14 @@ def _garment(stage, plan, garment, skeleton, surfaces, options, selection):
 
 
 def _transfer(path, arrays, surface, settings, mask):
-    """``transfer_weights`` on one garment; errors are re-raised naming the prim."""
+    """``transfer_weights`` on one garment; its errors and the core's warnings name the prim."""
     # Imported here: deciding what is up to date needs no solver.
     from ..core.transfer import transfer_weights
 
     try:
-        return transfer_weights(None, None, None, arrays.points, arrays.triangles, settings,
-                                body=surface, inpaint_mask=mask)
+        with naming_garment(path):
+            return transfer_weights(None, None, None, arrays.points, arrays.triangles, settings,
+                                    body=surface, inpaint_mask=mask)
     except SkinTransferError as exc:
         text = str(exc)
         raise type(exc)(text if text.startswith("<") else prim_message(path, text)) from exc
