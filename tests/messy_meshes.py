@@ -170,3 +170,24 @@ def messy_garment(seed, defects):
     for defect in defects:
         V, F = defect(rng, V, F)
     return np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64)
+
+
+def messy_body(seed, defects, unpainted=0.0):
+    """The 24 × 24 body tube with ``defects`` applied and a share of its points left unweighted.
+
+    Returns
+    -------
+    V : (n,3) float64 array
+    F : (m,3) int64 array
+    W : (n,4) float64 array
+        Smooth weights along Y; rows of the ``unpainted`` share (at random) all zero.
+    """
+    rng = np.random.default_rng(seed)
+    V, F = grid_tube(24, 24, 0.15, 1.0)
+    for defect in defects:
+        V, F = defect(rng, V, F)
+    centers = np.linspace(0.0, 1.0, 4)
+    W = np.exp(-np.minimum((V[:, 1:2] - centers) ** 2 / 0.05, 700.0))  # far-off pieces stay finite
+    W = W / W.sum(axis=1, keepdims=True)
+    W[rng.random(len(W)) < unpainted] = 0.0
+    return np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64), W

@@ -71,8 +71,15 @@ def body_skeleton_target_missing(stage):
     return "/Char/Garments/Shirt"
 
 
+def body_without_any_weight(stage):
+    pv = _body(stage).GetJointWeightsPrimvar()
+    pv.Set(Vt.FloatArray.FromNumpy(np.zeros(len(pv.Get()), np.float32)))
+    return "/Char/Body/Torso"
+
+
 BROKEN = [nan_points, infinite_points, face_index_out_of_range, counts_do_not_add_up,
-          body_joint_index_outside_skeleton, body_weights_wrong_length, body_skeleton_target_missing]
+          body_joint_index_outside_skeleton, body_weights_wrong_length, body_skeleton_target_missing,
+          body_without_any_weight]
 
 
 @MODES
@@ -102,3 +109,19 @@ def test_usd_warnings_do_not_reach_stderr(tmp_path, capfd):
     assert main([str(path), "-o", str(tmp_path / "out.usda")]) == 1
     err = capfd.readouterr().err
     assert "Warning: in" not in err and err.count("usdskintransfer: error:") == 1
+
+
+def test_a_body_with_unweighted_points_binds_every_garment_validly(tmp_path):
+    from usd_skin_transfer import transfer_stage
+
+    path = tmp_path / "char.usda"
+    c = usdbuild.make_character(str(path), garments=("Shirt", "Coat"))
+    pv = _body(c.stage).GetJointWeightsPrimvar()
+    k = pv.GetElementSize()
+    w = np.asarray(pv.Get(), np.float32).reshape(-1, k).copy()
+    w[: len(w) // 2] = 0.0  # half the torso unpainted, under both garments
+    pv.Set(Vt.FloatArray.FromNumpy(w.ravel()))
+    c.stage.GetRootLayer().Save()
+    report = transfer_stage(path, tmp_path / "out.usda")
+    assert [g.status for g in report.garments] == ["bound", "bound"]
+    assert all(g.verification == [] for g in report.garments)  # UsdSkel's own skinning and UsdValidation

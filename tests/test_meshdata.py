@@ -328,3 +328,24 @@ def test_real_case_body_and_garments(shared_cases):
         assert np.median(dist) < 0.08, g.path
         assert (arrays.points > lo - 0.1).all() and (arrays.points < hi + 0.1).all()
         np.testing.assert_allclose(arrays.geom_bind, np.eye(4), atol=1e-9)
+
+
+def test_unweighted_body_points_are_a_warning_naming_the_body(caplog):
+    ch = ub.make_character()
+    ji, jw = ub.smooth_weights(ub.body_geometry()[0])
+    jw[:10] = 0.0
+    _rebind_body(ch, ji, jw)
+    plan, skel = _load(ch)
+    with caplog.at_level("WARNING", logger="usd_skin_transfer.usd"):
+        meshdata.read_body(ch.stage, plan, skel)
+    assert "</Char/Body/Torso>: 10 of 72 body points have no weight" in caplog.text
+    assert "not summing to 1" not in caplog.text
+
+
+def test_a_body_with_no_weight_at_all_is_an_error_naming_the_body():
+    ch = ub.make_character()
+    ji, jw = ub.smooth_weights(ub.body_geometry()[0])
+    _rebind_body(ch, ji, np.zeros_like(jw))
+    plan, skel = _load(ch)
+    with pytest.raises(BindingError, match=r"^</Char/Body/Torso>: no body point bound to </Char/Skel> has a positive"):
+        meshdata.read_body(ch.stage, plan, skel)

@@ -20,6 +20,7 @@ from messy_meshes import (
     double_sided_shell,
     flipped_faces,
     loose_points,
+    messy_body,
     messy_garment,
     moved_off,
     needle_fan,
@@ -55,6 +56,19 @@ def assert_binds(result, n):
 def test_messy_garments_bind_validly(seed, defects, solver):
     V, F = messy_garment(seed, defects)
     assert_binds(transfer_weights(None, None, None, V, F, TransferSettings(solver=solver), body=BODY), len(V))
+
+
+BODY_DEFECTS = [d for d in DEFECTS if d is not moved_off]
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1), body_defects=st.lists(st.sampled_from(BODY_DEFECTS), min_size=1, max_size=4),
+       defects=st.lists(st.sampled_from(DEFECTS), max_size=3), unpainted=st.sampled_from([0.0, 0.05, 0.5]))
+def test_messy_bodies_bind_messy_garments_validly(seed, body_defects, defects, unpainted):
+    # Bodies come as messy as garments, and with points no one painted.
+    Vb, Fb, Wb = messy_body(seed, body_defects, unpainted)
+    V, F = messy_garment(seed, defects)
+    assert_binds(transfer_weights(Vb, Fb, Wb, V, F), len(V))
 
 
 def test_a_region_a_float_cannot_factor_is_factored_with_a_weak_spring(caplog):
@@ -180,3 +194,25 @@ def test_invalid_garments_stay_a_clear_error(break_it, message):
     V, F = break_it(*messy_garment(1, [zero_area_faces]))
     with pytest.raises(InputError, match=message):
         transfer_weights(None, None, None, V, F, body=BODY)
+
+
+def test_a_body_with_unweighted_points_gives_every_garment_point_a_weight():
+    # Real bodies come with points no one painted (a seam, an eye socket): a garment point
+    # copying one would be left with no weight, so they take the nearest weighted point's.
+    W = body_weights(BODY_V)
+    band = np.abs(BODY_V[:, 1] - 0.5) < 0.2
+    unpainted = np.where(band[:, None], 0.0, W)
+    filled = W.copy()
+    nearest = np.flatnonzero(~band)[np.argmin(np.linalg.norm(BODY_V[band][:, None] - BODY_V[~band][None], axis=2),
+                                              axis=1)]
+    filled[band] = W[nearest]
+    V, F = grid_tube(24, 12, 0.17, 0.6, y0=0.2)
+    got = transfer_weights(BODY_V, BODY_F, unpainted, V, F)
+    assert_binds(got, len(V))
+    expected = transfer_weights(BODY_V, BODY_F, filled, V, F)
+    assert np.abs(got.weights - expected.weights).max() < 1e-9
+
+
+def test_a_body_with_no_weight_at_all_is_a_clear_error():
+    with pytest.raises(InputError, match="no positive weight"):
+        BodySurface(BODY_V, BODY_F, np.zeros((len(BODY_V), 4)))

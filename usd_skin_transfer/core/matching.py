@@ -15,6 +15,7 @@ import scipy.sparse as sp
 
 from ..errors import InputError
 from ..settings import TOLERANCES
+from .islands import nearest_shares
 from .native import closest_loops, geometry_loops, jit, weight_loops
 
 log = logging.getLogger(__name__)
@@ -89,6 +90,38 @@ def _as_sparse_weights(W, n):
     return W
 
 
+def filled_unweighted(V, W):
+    """Body points with no positive weight take their nearest weighted body point's weights.
+
+    UsdSkel leaves such points where they are as nothing else, and a garment point
+    copying one would be left with no weight; the nearest weighted point is what an
+    artist's flood fill would give. Equidistant nearest points share.
+
+    Parameters
+    ----------
+    V : (n,3) float array
+    W : (n,J) csr matrix
+
+    Returns
+    -------
+    W : (n,J) csr matrix
+        ``W`` itself when every point has a positive weight.
+    """
+    weighted = np.diff((W > 0).tocsr().indptr) > 0
+    if weighted.all():
+        return W
+    if not weighted.any():
+        raise InputError("body has no positive weight on any point")
+    empty = np.flatnonzero(~weighted)
+    log.info("%d of %d body points have no weight; they take the nearest weighted point's", empty.size, len(V))
+    _, shares = nearest_shares(V[weighted], V[empty])
+    placed = sp.csr_matrix((np.ones(empty.size), (empty, np.arange(empty.size))), shape=(len(V), empty.size))
+    filled = (sp.diags(weighted.astype(np.float64)) @ W + placed @ (shares @ W[weighted])).tocsr()
+    filled.eliminate_zeros()
+    filled.sum_duplicates()
+    return filled
+
+
 class BodySurface:
     """The source surface: points, triangles, weights, normals and an AABB tree.
 
@@ -113,7 +146,7 @@ class BodySurface:
             raise InputError("body triangle indices out of range")
         if not np.all(np.isfinite(self.V)):
             raise InputError("body points contain NaN or infinite values")
-        self.W = _as_sparse_weights(W, len(self.V))
+        self.W = filled_unweighted(self.V, _as_sparse_weights(W, len(self.V)))
         self.N = vertex_normals(self.V, self.F)
         self.max_influences = int(max(1, np.diff(self.W.indptr).max(initial=1)))
         self._tree = self._compiled_tree = self._ray_target = None

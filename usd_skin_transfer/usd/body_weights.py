@@ -107,6 +107,9 @@ def read_weights(query, path, n_points, skeleton, t):
 def warn_unnormalised(path, weights):
     """Log a warning when rows of ``weights`` do not sum to 1 (UsdSkel uses them as they are).
 
+    Points with no positive weight are named apart: garments near them take the nearest
+    weighted body point's weights (``core.matching.filled_unweighted``).
+
     Parameters
     ----------
     path : str
@@ -114,8 +117,13 @@ def warn_unnormalised(path, weights):
     weights : (n, J) scipy sparse matrix
     """
     sums = np.asarray(weights.sum(axis=1)).ravel()
-    off = np.abs(sums - 1.0) > 1e-3
+    unweighted = np.diff((weights > 0).tocsr().indptr) == 0
+    off = (np.abs(sums - 1.0) > 1e-3) & ~unweighted
+    if unweighted.any():
+        logger.warning("%s", prim_message(path, (
+            f"{int(unweighted.sum())} of {len(sums)} body points have no weight; garments near them "
+            f"take the nearest weighted body point's")))
     if off.any():
         logger.warning("%s", prim_message(path, (
             f"{int(off.sum())} of {len(sums)} body points have weights not summing to 1 "
-            f"(range {sums.min():.3g}..{sums.max():.3g}); UsdSkel does not normalise them")))
+            f"(range {sums[off].min():.3g}..{sums[off].max():.3g}); UsdSkel does not normalise them")))

@@ -257,8 +257,12 @@ def read_body(stage, plan, skeleton):
         logger.warning("%s", prim_message(plan.bodies[0], (
             f"bodies on <{plan.skeleton}> use different skinning methods {sorted(set(methods))}; "
             f"using {methods[0]}")))
+    for path, part in zip(plan.bodies, parts):
+        warn_unnormalised(path, part[2])
     weights = scipy.sparse.vstack([p[2] for p in parts], format="csr")
-    warn_unnormalised(plan.bodies[0], weights)
+    if not (weights.data > 0).any():
+        raise BindingError(prim_message(plan.bodies[0], "no body point bound to "
+                                        f"<{plan.skeleton}> has a positive weight"))
     row_nnz = np.diff(weights.indptr)
     return BodyArrays(
         paths=tuple(plan.bodies),
