@@ -317,3 +317,18 @@ def test_garments_transferred_in_threads_each_name_their_own(caplog):
         inpainting.log.warning("outside any garment")
     assert sorted(r.getMessage() for r in caplog.records) == [
         "</A/Shirt>: a warning about Shirt", "</B/Hat>: a warning about Hat", "outside any garment"]
+
+
+def test_core_modules_not_imported_yet_name_the_garment_too():
+    import logging
+    from pathlib import Path
+
+    import usd_skin_transfer
+    from usd_skin_transfer.usd.garment_logging import naming_garment
+
+    core = Path(usd_skin_transfer.__file__).parent / "core"
+    modules = {".".join(("usd_skin_transfer",) + p.relative_to(core.parent).with_suffix("").parts)
+               for p in core.rglob("*.py") if p.name != "__init__.py"}
+    with naming_garment("/A/Shirt"):
+        for name in modules:  # what a module imported later gets from logging.getLogger(__name__)
+            assert any(type(f).__name__ == "_NamingFilter" for f in logging.getLogger(name).filters), name

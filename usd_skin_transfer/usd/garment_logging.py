@@ -9,7 +9,10 @@ variable, so garments transferred in several threads at once each name their own
 
 import contextlib
 import contextvars
+import functools
 import logging
+import pkgutil
+from pathlib import Path
 
 from ..errors import prim_message
 
@@ -32,9 +35,22 @@ class _NamingFilter(logging.Filter):
 _NAMING = _NamingFilter()
 
 
+def _module_names(directory, prefix):
+    """Dotted names of every module and package under ``directory``, none of them imported."""
+    for info in pkgutil.iter_modules([str(directory)], prefix):
+        yield info.name
+        if info.ispkg:
+            yield from _module_names(Path(directory) / info.name.rpartition(".")[2], info.name + ".")
+
+
+@functools.cache
 def _core_loggers():
-    """Every logger of the core created so far; a logger's filters see only its own records."""
-    names = [name for name in logging.root.manager.loggerDict if name == _CORE or name.startswith(_CORE + ".")]
+    """The logger of every core module, made now if the module is not imported yet.
+
+    A logger's filters see only its own records, and a module imported later gets the
+    logger made here, filter and all, from ``logging.getLogger(__name__)``.
+    """
+    names = [_CORE, *_module_names(Path(__file__).parent.parent / "core", _CORE + ".")]
     return [logging.getLogger(name) for name in names]
 
 
