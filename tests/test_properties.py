@@ -57,7 +57,7 @@ def test_perturbed_garments_stay_valid_and_invariant(data):
     points = rng.permutation(len(V))
     new_id = np.argsort(points)
     # Points renumbered, each face's corners rotated; the faces keep their order, which decides
-    # the relative winding of patches joined only at a vertex (cleanup.oriented_faces).
+    # the relative winding of patches joined only at a vertex (orientation.oriented_faces).
     renumbered = transfer_weights(BODY_V, BODY_F, BODY_W, V[points], np.roll(new_id[F], 1, axis=1))
     assert np.abs(renumbered.weights[new_id] - base.weights).max() < 1e-9
 

@@ -9,7 +9,16 @@ import scipy.sparse as sp
 
 from meshes import body_and_garment, grid_tube
 from usd_skin_transfer import transfer_weights
-from usd_skin_transfer.core import cholesky, cleanup, influences, inpainting, laplacian, neighbourhood, smoothing
+from usd_skin_transfer.core import (
+    cholesky,
+    cleanup,
+    influences,
+    inpainting,
+    laplacian,
+    neighbourhood,
+    orientation,
+    smoothing,
+)
 from usd_skin_transfer.core.matching import vertex_normals
 from usd_skin_transfer.core.native import geometry_loops, influence_loops, jit, topology_loops, weight_loops
 
@@ -41,7 +50,7 @@ def moebius(k=12):
 @pytest.mark.parametrize("seed", range(8))
 def test_oriented_faces_equal_bfs_orient(seed):
     F = scrambled_faces(seed)
-    assert np.array_equal(cleanup.oriented_faces(F), igl.bfs_orient(F)[0])
+    assert np.array_equal(orientation.oriented_faces(F), igl.bfs_orient(F)[0])
 
 
 def test_consistent_winding_skips_the_patch_search(monkeypatch):
@@ -49,19 +58,19 @@ def test_consistent_winding_skips_the_patch_search(monkeypatch):
     F = np.ascontiguousarray(F, dtype=np.int64)
     flipped = F.copy()
     flipped[7] = flipped[7, ::-1]
-    assert cleanup._consistently_wound(F) and not cleanup._consistently_wound(flipped)
-    assert not cleanup._consistently_wound(np.vstack([F, F[:1]]))  # a doubled face
-    monkeypatch.setattr(cleanup, "_winding_flips", None)  # the fast path must not need it
-    assert np.array_equal(cleanup.oriented_faces(F), igl.bfs_orient(F)[0])
+    assert orientation._consistently_wound(F) and not orientation._consistently_wound(flipped)
+    assert not orientation._consistently_wound(np.vstack([F, F[:1]]))  # a doubled face
+    monkeypatch.setattr(orientation, "_winding_flips", None)  # the fast path must not need it
+    assert np.array_equal(orientation.oriented_faces(F), igl.bfs_orient(F)[0])
 
 
 @pytest.mark.parametrize("seed", range(8))
 def test_compiled_orientation_equals_bfs_orient(seed, monkeypatch):
     monkeypatch.setattr(jit.THRESHOLDS, "orientation_faces", 0)
     F = scrambled_faces(seed)
-    assert np.array_equal(cleanup.oriented_faces(F), igl.bfs_orient(F)[0])
+    assert np.array_equal(orientation.oriented_faces(F), igl.bfs_orient(F)[0])
     python = topology_loops.winding_flips(F, int(F.max()) + 1)  # the uncompiled twin
-    numpy_flips = cleanup._winding_flips(F)
+    numpy_flips = orientation._winding_flips(F)
     if python[0] < 0:
         assert numpy_flips is None
     else:
@@ -71,16 +80,16 @@ def test_compiled_orientation_equals_bfs_orient(seed, monkeypatch):
 def test_compiled_orientation_declines_where_parity_is_undefined(monkeypatch):
     monkeypatch.setattr(jit.THRESHOLDS, "orientation_faces", 0)
     F = moebius()
-    assert cleanup._compiled_flips(F) is None
-    assert np.array_equal(cleanup.oriented_faces(F), igl.bfs_orient(F)[0])
+    assert orientation._compiled_flips(F) is None
+    assert np.array_equal(orientation.oriented_faces(F), igl.bfs_orient(F)[0])
     doubled = np.array([[0, 1, 2], [0, 2, 1], [1, 0, 3]])  # the same three points twice
-    assert cleanup._compiled_flips(doubled) is None and cleanup._winding_flips(doubled) is None
+    assert orientation._compiled_flips(doubled) is None and orientation._winding_flips(doubled) is None
 
 
 def test_oriented_faces_fall_back_where_parity_is_undefined():
     F = moebius()
-    assert cleanup._winding_flips(F) is None
-    assert np.array_equal(cleanup.oriented_faces(F), igl.bfs_orient(F)[0])
+    assert orientation._winding_flips(F) is None
+    assert np.array_equal(orientation.oriented_faces(F), igl.bfs_orient(F)[0])
 
 
 def test_adjacency_equals_symmetrised_coo():

@@ -1,8 +1,9 @@
 """The numeric core: numpy, scipy, libigl and numba arrays in, arrays out; never ``pxr``.
 
 In dependency order: ``geometry`` (mesh array checks, triangulation),
-``matching`` (the body's search trees, closest point, the match test),
-``cleanup`` (welding, orientation, pieces), ``islands`` (anchors for pieces
+``nearest`` (copies from the nearest points, ties shared), ``matching`` (the
+body's search trees, closest point, the match test), ``cleanup`` (welding,
+pieces), ``orientation`` (consistent winding), ``islands`` (anchors for pieces
 with no match), ``laplacian``, ``cholesky``, ``inpainting``,
 ``neighbourhood``, ``layers`` (inner layers of garments with thickness),
 ``smoothing``, ``influences``, ``results`` and ``transfer`` (the front door).

@@ -15,8 +15,8 @@ import scipy.sparse as sp
 
 from ..errors import InputError
 from ..settings import TOLERANCES
-from .islands import nearest_shares
 from .native import closest_loops, geometry_loops, jit, weight_loops
+from .nearest import nearest_shares
 
 log = logging.getLogger(__name__)
 

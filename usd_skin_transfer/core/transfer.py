@@ -15,6 +15,7 @@ from ..errors import InputError
 from ..settings import DEFAULT_SETTINGS, TOLERANCES
 from . import cleanup, influences, islands, neighbourhood, relaxation, shells, smoothing
 from .matching import BodySurface
+from .nearest import nearest_shares
 from .results import IslandReport, TransferResult
 from .solve import Solve, announce_stage, set_rows
 
@@ -40,7 +41,7 @@ def _unreferenced_weights(state):
         return
     weighted = np.flatnonzero(state.labels >= 0)
     if weighted.size:
-        _, shares = islands.nearest_shares(state.V[weighted], state.V[loose])
+        _, shares = nearest_shares(state.V[weighted], state.V[loose])
         state.W = set_rows(state.W, loose, (shares @ state.W[weighted]).tocsr())
     else:
         state.W = set_rows(state.W, loose, state.m["weights"][loose])

@@ -26,7 +26,7 @@ import igl
 import numpy as np
 
 from ..settings import TOLERANCES
-from . import cleanup, layers
+from . import cleanup, layers, orientation
 from .matching import normal_cosines, vertex_normals
 
 
@@ -43,17 +43,17 @@ def one_sided_faces(V, F):
     F_kept : (k,3) int64 array
         ``F`` without the later of coincident faces (the same three corners, either winding).
     F_oriented : (k,3) int64 array
-        ``F_kept`` wound consistently within each patch (:func:`.cleanup.oriented_faces`).
+        ``F_kept`` wound consistently within each patch (:func:`.orientation.oriented_faces`).
     N : (n,3) float array
         Unit vertex normals of ``F_oriented``, zero where undefined.
     """
-    oriented = cleanup.oriented_faces(F)
+    oriented = orientation.oriented_faces(F)
     N = vertex_normals(V, oriented)
     # Only cancelled normals (or points in no face) make the search for coincident faces worth it.
     if len(F) and not N.any(axis=1).all():
         distinct = cleanup.distinct_faces(F)
         if len(distinct) < len(F):
-            F, oriented = distinct, cleanup.oriented_faces(distinct)
+            F, oriented = distinct, orientation.oriented_faces(distinct)
             N = vertex_normals(V, oriented)
     return F, oriented, N
 
