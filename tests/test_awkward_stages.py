@@ -2,9 +2,11 @@
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
 from pxr import Sdf, Usd, UsdGeom, UsdSkel, Vt
 
 import usdbuild
+from messy_meshes import DEFECTS, messy_garment
 from test_pipeline import assert_verified
 from usd_skin_transfer import transfer_stage
 
@@ -117,6 +119,31 @@ def test_awkward_garment_gets_a_valid_binding(tmp_path, make):
     K = report.garments[0].influences
     assert weights.size == len(P) * K
     assert np.allclose(weights.reshape(len(P), K).sum(axis=1), 1, atol=1e-5)
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                 HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 2**32 - 1), defects=st.lists(st.sampled_from(DEFECTS), min_size=1, max_size=4),
+       unpainted=st.booleans())
+def test_messy_garments_on_a_stage_get_a_verified_binding(tmp_path_factory, seed, defects, unpainted):
+    # The property tests' messy meshes, through the stage: UsdSkel's own skinning and
+    # UsdValidation pass on what is written, whatever the mesh (and the body) looks like.
+    tmp_path = tmp_path_factory.mktemp("messy")
+    path = tmp_path / "char.usda"
+    c = usdbuild.make_character(str(path), garments=())
+    if unpainted:  # a band of the torso no one painted
+        pv = UsdSkel.BindingAPI(c.stage.GetPrimAtPath(c.bodies[0])).GetJointWeightsPrimvar()
+        w = np.asarray(pv.Get(), np.float32).reshape(72, -1).copy()
+        w[24:48] = 0.0
+        pv.Set(Vt.FloatArray.FromNumpy(w.ravel()))
+    V, F = messy_garment(seed, defects)
+    V = V * [0.9, 0.6, 0.9] + [0.0, 0.9, 0.0]  # the tube around the torso
+    usdbuild.add_garment(c.stage, GARMENT, V, np.full(len(F), 3), F.ravel(), skeleton=SKEL)
+    c.stage.GetRootLayer().Save()
+    out = tmp_path / "out.usda"
+    report = transfer_stage(path, out)
+    assert [g.status for g in report.garments] == ["bound"]
+    assert_verified(out, (GARMENT,), SKEL)
 
 
 def _scaled_copy(src, dst, factor):
