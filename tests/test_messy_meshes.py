@@ -196,21 +196,47 @@ def test_invalid_garments_stay_a_clear_error(break_it, message):
         transfer_weights(None, None, None, V, F, body=BODY)
 
 
-def test_a_body_with_unweighted_points_gives_every_garment_point_a_weight():
+def _two_legs(gap):
+    """Two tube legs ``gap`` apart, each fully weighted to its own joint: V, F, W (n,2)."""
+    leg, F = grid_tube(24, 24, 0.1, 1.0, depth=1.0)
+    V = np.vstack([leg - [0.1 + gap / 2, 0, 0], leg + [0.1 + gap / 2, 0, 0]])
+    F = np.vstack([F, F + len(leg)])
+    W = np.zeros((len(V), 2))
+    W[: len(V) // 2, 0] = W[len(V) // 2:, 1] = 1.0
+    return V, F, W
+
+
+def test_unpainted_body_points_take_the_weights_of_their_own_leg():
     # Real bodies come with points no one painted (a seam, an eye socket): a garment point
-    # copying one would be left with no weight, so they take the nearest weighted point's.
+    # copying one would be left with no weight. The inside of the left leg lies 0.01 from
+    # the right leg through the air and 0.14 from its own painted half along the skin.
+    V, F, W = _two_legs(0.01)
+    unpainted = np.zeros(len(V), dtype=bool)
+    unpainted[: len(V) // 2] = V[: len(V) // 2, 0] > -0.1
+    got = BodySurface(V, F, np.where(unpainted[:, None], 0.0, W)).W.toarray()
+    assert np.array_equal(got, W)
+    garment_V, garment_F = grid_tube(24, 12, 0.11, 0.6, y0=0.2, depth=1.0)
+    garment_V = garment_V - [0.105, 0, 0]
+    result = transfer_weights(V, F, np.where(unpainted[:, None], 0.0, W), garment_V, garment_F)
+    assert_binds(result, len(garment_V))
+    assert result.weights[:, 1].max() < 0.05  # the left trouser leg does not follow the right leg
+
+
+def test_an_unpainted_piece_of_the_body_takes_the_nearest_weights_in_space():
+    V, F, W = _two_legs(0.01)
+    eye, eye_F = grid_tube(6, 3, 0.01, 0.02, y0=1.1, depth=1.0)
+    eye = eye + [0.12, 0, 0]  # above the right leg, joined to nothing
+    V, F = np.vstack([V, eye]), np.vstack([F, eye_F + len(V)])
+    W = np.vstack([W, np.zeros((len(eye), 2))])
+    filled = BodySurface(V, F, W).W.toarray()
+    assert np.array_equal(filled[-len(eye):], np.tile([0.0, 1.0], (len(eye), 1)))
+
+
+def test_a_body_with_unweighted_points_gives_every_garment_point_a_weight():
     W = body_weights(BODY_V)
-    band = np.abs(BODY_V[:, 1] - 0.5) < 0.2
-    unpainted = np.where(band[:, None], 0.0, W)
-    filled = W.copy()
-    nearest = np.flatnonzero(~band)[np.argmin(np.linalg.norm(BODY_V[band][:, None] - BODY_V[~band][None], axis=2),
-                                              axis=1)]
-    filled[band] = W[nearest]
+    unpainted = np.where((np.abs(BODY_V[:, 1] - 0.5) < 0.2)[:, None], 0.0, W)
     V, F = grid_tube(24, 12, 0.17, 0.6, y0=0.2)
-    got = transfer_weights(BODY_V, BODY_F, unpainted, V, F)
-    assert_binds(got, len(V))
-    expected = transfer_weights(BODY_V, BODY_F, filled, V, F)
-    assert np.abs(got.weights - expected.weights).max() < 1e-9
+    assert_binds(transfer_weights(BODY_V, BODY_F, unpainted, V, F), len(V))
 
 
 def test_a_body_with_no_weight_at_all_is_a_clear_error():

@@ -12,9 +12,11 @@ import logging
 import igl
 import numpy as np
 import scipy.sparse as sp
+from scipy.sparse import csgraph
 
 from ..errors import InputError
 from ..settings import TOLERANCES
+from .geometry import mesh_edges
 from .native import closest_loops, geometry_loops, jit, weight_loops
 from .nearest import nearest_shares
 
@@ -90,16 +92,19 @@ def _as_sparse_weights(W, n):
     return W
 
 
-def filled_unweighted(V, W):
+def filled_unweighted(V, F, W):
     """Body points with no positive weight take their nearest weighted body point's weights.
 
     UsdSkel leaves such points where they are as nothing else, and a garment point
-    copying one would be left with no weight; the nearest weighted point is what an
-    artist's flood fill would give. Equidistant nearest points share.
+    copying one would be left with no weight. Nearest along the body's edges, as a flood
+    fill would go, so an unpainted inner thigh takes its own leg's weights and not the
+    other leg's a little closer through the air; a piece with no weighted point takes the
+    nearest one in space (equidistant ones sharing).
 
     Parameters
     ----------
     V : (n,3) float array
+    F : (m,3) int array
     W : (n,J) csr matrix
 
     Returns
@@ -114,12 +119,33 @@ def filled_unweighted(V, W):
         raise InputError("body has no positive weight on any point")
     empty = np.flatnonzero(~weighted)
     log.info("%d of %d body points have no weight; they take the nearest weighted point's", empty.size, len(V))
-    _, shares = nearest_shares(V[weighted], V[empty])
-    placed = sp.csr_matrix((np.ones(empty.size), (empty, np.arange(empty.size))), shape=(len(V), empty.size))
-    filled = (sp.diags(weighted.astype(np.float64)) @ W + placed @ (shares @ W[weighted])).tocsr()
+    sources = np.flatnonzero(weighted)
+    nearest = _nearest_along_edges(V, F, sources)[empty]
+    reached = np.flatnonzero(nearest >= 0)
+    rows, cols, share = [reached], [nearest[reached]], [np.ones(reached.size)]
+    apart = np.flatnonzero(nearest < 0)
+    if apart.size:
+        shares = nearest_shares(V[sources], V[empty[apart]])[1].tocoo()
+        rows, cols, share = rows + [apart[shares.row]], cols + [sources[shares.col]], share + [shares.data]
+    copies = sp.csr_matrix((np.concatenate(share), (np.concatenate(rows), np.concatenate(cols))),
+                           shape=(empty.size, len(V)))
+    put = sp.csr_matrix((np.ones(empty.size), (empty, np.arange(empty.size))), shape=(len(V), empty.size))
+    filled = (sp.diags(weighted.astype(np.float64)) @ W + put @ (copies @ W)).tocsr()
     filled.eliminate_zeros()
     filled.sum_duplicates()
     return filled
+
+
+def _nearest_along_edges(V, F, sources):
+    """(n,) the nearest of ``sources`` to each point along the mesh's edges; -1 where none is reached."""
+    edges, _ = mesh_edges(F)
+    length = np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1)
+    # csgraph reads a stored zero as no edge: coincident points stay joined.
+    length = np.maximum(length, np.finfo(np.float64).tiny)
+    graph = sp.csr_matrix((length, (edges[:, 0], edges[:, 1])), shape=(len(V), len(V)))
+    dist, _, nearest = csgraph.dijkstra(graph, directed=False, indices=sources, min_only=True,
+                                        return_predecessors=True)
+    return np.where(np.isfinite(dist), nearest, -1)
 
 
 class BodySurface:
@@ -146,7 +172,7 @@ class BodySurface:
             raise InputError("body triangle indices out of range")
         if not np.all(np.isfinite(self.V)):
             raise InputError("body points contain NaN or infinite values")
-        self.W = filled_unweighted(self.V, _as_sparse_weights(W, len(self.V)))
+        self.W = filled_unweighted(self.V, self.F, _as_sparse_weights(W, len(self.V)))
         self.N = vertex_normals(self.V, self.F)
         self.max_influences = int(max(1, np.diff(self.W.indptr).max(initial=1)))
         self._tree = self._compiled_tree = self._ray_target = None
