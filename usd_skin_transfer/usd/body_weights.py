@@ -108,7 +108,7 @@ def warn_unnormalised(path, weights):
     """Log a warning when rows of ``weights`` do not sum to 1 (UsdSkel uses them as they are).
 
     Points with no positive weight are named apart: garments near them take the nearest
-    weighted body point's weights (``core.matching.filled_unweighted``).
+    weighted body point's weights (``core.source_weights.filled_unweighted``).
 
     Parameters
     ----------
