@@ -16,7 +16,7 @@ import scipy.sparse as sp
 from ..errors import InputError
 from ..settings import TOLERANCES
 from .native import closest_loops, geometry_loops, jit, weight_loops
-from .source_weights import body_weights
+from .source_weights import canonical_weights
 
 log = logging.getLogger(__name__)
 
@@ -96,7 +96,7 @@ class BodySurface:
             raise InputError("body triangle indices out of range")
         if not np.all(np.isfinite(self.V)):
             raise InputError("body points contain NaN or infinite values")
-        self.W = body_weights(self.V, self.F, W)
+        self.W = canonical_weights(self.V, self.F, W)
         self.N = vertex_normals(self.V, self.F)
         self.max_influences = int(max(1, np.diff(self.W.indptr).max(initial=1)))
         self._tree = self._compiled_tree = self._ray_target = None

@@ -19,7 +19,7 @@ from .nearest import nearest_shares
 log = logging.getLogger(__name__)
 
 
-def body_weights(V, F, W):
+def canonical_weights(V, F, W):
     """The body's weights, checked, as a canonical csr matrix with every point weighted.
 
     Parameters

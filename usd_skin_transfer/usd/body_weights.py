@@ -127,3 +127,30 @@ def warn_unnormalised(path, weights):
         logger.warning("%s", prim_message(path, (
             f"{int(off.sum())} of {len(sums)} body points have weights not summing to 1 "
             f"(range {sums[off].min():.3g}..{sums[off].max():.3g}); UsdSkel does not normalise them")))
+
+
+def stacked_weights(paths, weights, skeleton_path):
+    """The weights of every body mesh on one skeleton, one row per point, each mesh checked.
+
+    Parameters
+    ----------
+    paths : sequence of str
+        The body prims, in the order of ``weights``.
+    weights : sequence of (n_i, J) scipy sparse matrices
+    skeleton_path : str
+
+    Returns
+    -------
+    (sum n_i, J) scipy.sparse.csr_matrix
+
+    Raises
+    ------
+    BindingError
+        No point of any body has a positive weight.
+    """
+    for path, part in zip(paths, weights):
+        warn_unnormalised(path, part)
+    stacked = scipy.sparse.vstack(weights, format="csr")
+    if not (stacked.data > 0).any():
+        raise BindingError(prim_message(paths[0], f"no body point bound to <{skeleton_path}> has a positive weight"))
+    return stacked

@@ -19,7 +19,7 @@ from pxr import Usd, UsdGeom, UsdSkel
 
 from ..core import geometry
 from ..errors import BindingError, MeshError, prim_message
-from .body_weights import read_weights, warn_unnormalised
+from .body_weights import read_weights, stacked_weights
 
 logger = logging.getLogger(__name__)
 
@@ -257,12 +257,7 @@ def read_body(stage, plan, skeleton):
         logger.warning("%s", prim_message(plan.bodies[0], (
             f"bodies on <{plan.skeleton}> use different skinning methods {sorted(set(methods))}; "
             f"using {methods[0]}")))
-    for path, part in zip(plan.bodies, parts):
-        warn_unnormalised(path, part[2])
-    weights = scipy.sparse.vstack([p[2] for p in parts], format="csr")
-    if not (weights.data > 0).any():
-        raise BindingError(prim_message(plan.bodies[0], "no body point bound to "
-                                        f"<{plan.skeleton}> has a positive weight"))
+    weights = stacked_weights(plan.bodies, [p[2] for p in parts], plan.skeleton)
     row_nnz = np.diff(weights.indptr)
     return BodyArrays(
         paths=tuple(plan.bodies),
