@@ -62,8 +62,8 @@ def _as_sparse(W, n):
 def filled_unweighted(V, F, W):
     """Body points with no positive weight take their nearest weighted body point's weights.
 
-    UsdSkel leaves such points where they are as nothing else, and a garment point
-    copying one would be left with no weight. Nearest along the body's edges, as a flood
+    UsdSkel poses a point with no weight at the origin, so a garment point copying one
+    would collapse there. Nearest along the body's edges, as a flood
     fill would go, so an unpainted inner thigh takes its own leg's weights and not the
     other leg's a little closer through the air; a piece with no weighted point takes the
     nearest one in space (equidistant ones sharing).

@@ -121,8 +121,8 @@ def warn_unnormalised(path, weights):
     off = (np.abs(sums - 1.0) > 1e-3) & ~unweighted
     if unweighted.any():
         logger.warning("%s", prim_message(path, (
-            f"{int(unweighted.sum())} of {len(sums)} body points have no weight; garments near them "
-            f"take the nearest weighted body point's")))
+            f"{int(unweighted.sum())} of {len(sums)} body points have no weight (UsdSkel poses them at the "
+            f"origin); garments near them take the nearest weighted body point's")))
     if off.any():
         logger.warning("%s", prim_message(path, (
             f"{int(off.sum())} of {len(sums)} body points have weights not summing to 1 "
