@@ -214,12 +214,28 @@ def test_unpainted_body_points_take_the_weights_of_their_own_leg():
     unpainted = np.zeros(len(V), dtype=bool)
     unpainted[: len(V) // 2] = V[: len(V) // 2, 0] > -0.1
     got = BodySurface(V, F, np.where(unpainted[:, None], 0.0, W)).W.toarray()
-    assert np.array_equal(got, W)
+    assert np.abs(got - W).max() < 1e-9
     garment_V, garment_F = grid_tube(24, 12, 0.11, 0.6, y0=0.2, depth=1.0)
     garment_V = garment_V - [0.105, 0, 0]
     result = transfer_weights(V, F, np.where(unpainted[:, None], 0.0, W), garment_V, garment_F)
     assert_binds(result, len(garment_V))
     assert result.weights[:, 1].max() < 0.05  # the left trouser leg does not follow the right leg
+
+
+def test_an_unpainted_band_blends_from_one_rim_to_the_other():
+    # A step from joint 0 to joint 1 at mid-height, the band across it unpainted: the fill
+    # is harmonic, so it rises ring by ring instead of keeping the step (or moving it).
+    V, F = grid_tube(24, 24, 0.15, 1.0, depth=1.0)
+    W = np.zeros((len(V), 2))
+    W[V[:, 1] < 0.5, 0] = W[V[:, 1] >= 0.5, 1] = 1.0
+    band = np.abs(V[:, 1] - 0.5) < 0.2
+    filled = BodySurface(V, F, np.where(band[:, None], 0.0, W)).W.toarray()
+    assert np.allclose(filled.sum(axis=1), 1.0) and np.array_equal(filled[~band], W[~band])
+    rings = np.unique(V[band, 1])
+    upper = np.array([filled[band & (V[:, 1] == y), 1].mean() for y in rings])
+    assert np.all(np.diff(upper) > 0) and np.abs(np.diff(np.concatenate([[0.0], upper, [1.0]]))).max() < 0.25
+    spread = max(np.ptp(filled[band & (V[:, 1] == y), 1]) for y in rings)
+    assert spread < 0.05  # the same around each ring
 
 
 def test_an_unpainted_piece_of_the_body_takes_the_nearest_weights_in_space():

@@ -2,18 +2,21 @@
 
 Bodies arrive dense or sparse, with explicit zeros, and sometimes with points no one
 painted. The match blends a row per corner of the closest face, so each row here is in
-column order with no stored zeros, and a point with no positive weight takes its
-nearest weighted neighbour's.
+column order with no stored zeros, and a point with no positive weight gets weights
+inpainted from the painted ones.
 """
 
 import logging
 
 import numpy as np
 import scipy.sparse as sp
+import scipy.sparse.linalg as splinalg
 from scipy.sparse import csgraph
 
 from ..errors import InputError
+from ..settings import TOLERANCES
 from .geometry import mesh_edges
+from .laplacian import cotangent_laplacian
 from .nearest import nearest_shares
 
 log = logging.getLogger(__name__)
@@ -60,13 +63,16 @@ def _as_sparse(W, n):
 
 
 def filled_unweighted(V, F, W):
-    """Body points with no positive weight take their nearest weighted body point's weights.
+    """Body points with no positive weight get weights inpainted from the painted ones.
 
     UsdSkel poses a point with no weight at the origin, so a garment point copying one
-    would collapse there. Nearest along the body's edges, as a flood
-    fill would go, so an unpainted inner thigh takes its own leg's weights and not the
-    other leg's a little closer through the air; a piece with no weighted point takes the
-    nearest one in space (equidistant ones sharing).
+    would collapse there. Where the unpainted points connect to painted ones along the
+    body's edges, their weights are harmonic (−L X = 0 there, the painted rows fixed): an
+    unpainted band blends smoothly from one rim to the other, and an unpainted inner thigh
+    takes its own leg's weights, not the other leg's a little closer through the air. A
+    spring of ``TOLERANCES.factor_shift`` of the diagonal toward the nearest painted point
+    along the edges keeps every region solvable. A piece with no painted point takes the
+    nearest weights in space (equidistant ones sharing).
 
     Parameters
     ----------
@@ -77,7 +83,8 @@ def filled_unweighted(V, F, W):
     Returns
     -------
     W : (n,J) csr matrix
-        ``W`` itself when every point has a positive weight.
+        ``W`` itself when every point has a positive weight; else rows summing to 1 where
+        the painted rows they come from do.
     """
     weighted = np.diff((W > 0).tocsr().indptr) > 0
     if weighted.all():
@@ -85,31 +92,61 @@ def filled_unweighted(V, F, W):
     if not weighted.any():
         raise InputError("body has no positive weight on any point")
     empty = np.flatnonzero(~weighted)
-    log.info("%d of %d body points have no weight; they take the nearest weighted point's", empty.size, len(V))
+    log.info("%d of %d body points have no weight; they are inpainted from the painted ones", empty.size, len(V))
     sources = np.flatnonzero(weighted)
-    nearest = _nearest_along_edges(V, F, sources)[empty]
-    reached = np.flatnonzero(nearest >= 0)
-    rows, cols, share = [reached], [nearest[reached]], [np.ones(reached.size)]
-    apart = np.flatnonzero(nearest < 0)
+    nearest = _nearest_along_edges(V, F, weighted)[empty]
+    reached, apart = empty[nearest >= 0], empty[nearest < 0]
+    rows = [_harmonic(V, F, W, reached, sources, nearest[nearest >= 0])] if reached.size else []
     if apart.size:
-        shares = nearest_shares(V[sources], V[empty[apart]])[1].tocoo()
-        rows, cols, share = rows + [apart[shares.row]], cols + [sources[shares.col]], share + [shares.data]
-    copies = sp.csr_matrix((np.concatenate(share), (np.concatenate(rows), np.concatenate(cols))),
-                           shape=(empty.size, len(V)))
-    put = sp.csr_matrix((np.ones(empty.size), (empty, np.arange(empty.size))), shape=(len(V), empty.size))
-    filled = (sp.diags(weighted.astype(np.float64)) @ W + put @ (copies @ W)).tocsr()
+        rows.append(nearest_shares(V[sources], V[apart])[1] @ W[sources])
+    filled_rows = sp.vstack(rows).tocsr()
+    order = np.concatenate([reached, apart])
+    put = sp.csr_matrix((np.ones(order.size), (order, np.arange(order.size))), shape=(len(V), order.size))
+    filled = (sp.diags(weighted.astype(np.float64)) @ W + put @ filled_rows).tocsr()
     filled.eliminate_zeros()
     filled.sum_duplicates()
     return filled
 
 
-def _nearest_along_edges(V, F, sources):
-    """(n,) the nearest of ``sources`` to each point along the mesh's edges; -1 where none is reached."""
-    edges, _ = mesh_edges(F)
+def _harmonic(V, F, W, unknown, sources, nearest):
+    """(u,J) csr harmonic weights of the ``unknown`` points, the ``sources`` rows fixed.
+
+    ``nearest`` (u,) is each unknown point's nearest source along the edges, the spring's
+    anchor. Negative values (a cotangent weight may be negative) are cut and rows rescaled.
+    """
+    F = np.asarray(F)
+    around = np.zeros(len(V), dtype=bool)
+    around[unknown] = True
+    L = cotangent_laplacian(V, F[around[F].any(axis=1)])  # the rows of the unknown points need only their faces
+    A = -L[unknown][:, unknown]
+    spring = TOLERANCES.factor_shift * (A.diagonal() + abs(A.diagonal()).mean() + np.finfo(np.float64).tiny)
+    rhs = (L[unknown][:, sources] @ W[sources] + sp.diags(spring) @ W[nearest]).toarray()
+    X = np.atleast_2d(splinalg.splu((A + sp.diags(spring)).tocsc()).solve(rhs).reshape(len(unknown), -1))
+    X = np.clip(X, 0.0, None)
+    X[X < TOLERANCES.weight_floor] = 0.0
+    sums = X.sum(axis=1, keepdims=True)
+    X = np.divide(X, sums, out=W[nearest].toarray(), where=sums > 0)
+    return sp.csr_matrix(X)
+
+
+def _nearest_along_edges(V, F, weighted):
+    """(n,) each unweighted point's nearest weighted point along the mesh's edges; -1 where none.
+
+    The nearest is always on the rim of the unweighted region (a path to any weighted
+    point meets the rim first), so only the edges that touch an unweighted point count.
+    """
+    F = np.asarray(F)
+    edges, _ = mesh_edges(F[~weighted[F].all(axis=1)])
+    edges = edges[~(weighted[edges[:, 0]] & weighted[edges[:, 1]])]
+    rim = np.unique(edges[weighted[edges]])
+    nearest = np.full(len(V), -1, dtype=np.int64)
+    if rim.size == 0:
+        return nearest
     length = np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1)
     # csgraph reads a stored zero as no edge: coincident points stay joined.
     length = np.maximum(length, np.finfo(np.float64).tiny)
     graph = sp.csr_matrix((length, (edges[:, 0], edges[:, 1])), shape=(len(V), len(V)))
-    dist, _, nearest = csgraph.dijkstra(graph, directed=False, indices=sources, min_only=True,
-                                        return_predecessors=True)
-    return np.where(np.isfinite(dist), nearest, -1)
+    dist, _, source = csgraph.dijkstra(graph, directed=False, indices=rim, min_only=True, return_predecessors=True)
+    reached = np.isfinite(dist) & ~weighted
+    nearest[reached] = source[reached]
+    return nearest

@@ -107,8 +107,8 @@ def read_weights(query, path, n_points, skeleton, t):
 def warn_unnormalised(path, weights):
     """Log a warning when rows of ``weights`` do not sum to 1 (UsdSkel uses them as they are).
 
-    Points with no positive weight are named apart: garments near them take the nearest
-    weighted body point's weights (``core.source_weights.filled_unweighted``).
+    Points with no positive weight are named apart: the garments get weights inpainted
+    there from the painted ones (``core.source_weights.filled_unweighted``).
 
     Parameters
     ----------
@@ -122,7 +122,7 @@ def warn_unnormalised(path, weights):
     if unweighted.any():
         logger.warning("%s", prim_message(path, (
             f"{int(unweighted.sum())} of {len(sums)} body points have no weight (UsdSkel poses them at the "
-            f"origin); garments near them take the nearest weighted body point's")))
+            f"origin); they are inpainted from the painted ones for the garments")))
     if off.any():
         logger.warning("%s", prim_message(path, (
             f"{int(off.sum())} of {len(sums)} body points have weights not summing to 1 "
