@@ -125,3 +125,19 @@ def test_a_body_with_unweighted_points_binds_every_garment_validly(tmp_path):
     report = transfer_stage(path, tmp_path / "out.usda")
     assert [g.status for g in report.garments] == ["bound", "bound"]
     assert all(g.verification == [] for g in report.garments)  # UsdSkel's own skinning and UsdValidation
+
+
+def test_a_body_mesh_with_no_weight_beside_a_painted_one_binds_and_is_named(tmp_path, caplog):
+    from usd_skin_transfer import transfer_stage
+
+    path = tmp_path / "char.usda"
+    c = usdbuild.make_character(str(path), garments=("Shirt",), split_body=True)
+    pv = UsdSkel.BindingAPI(c.stage.GetPrimAtPath("/Char/Body/Arms")).GetJointWeightsPrimvar()
+    pv.Set(Vt.FloatArray.FromNumpy(np.zeros(len(pv.Get()), np.float32)))
+    c.stage.GetRootLayer().Save()
+    with caplog.at_level("WARNING", logger="usd_skin_transfer"):
+        report = transfer_stage(path, tmp_path / "out.usda")
+    assert [(g.status, g.verification) for g in report.garments] == [("bound", [])]
+    assert any(r.getMessage().startswith("</Char/Body/Arms>: ") and "have no weight" in r.getMessage()
+               for r in caplog.records)
+    assert not any("</Char/Body/Torso>: " in r.getMessage() for r in caplog.records)
