@@ -258,3 +258,24 @@ def test_a_body_with_unweighted_points_gives_every_garment_point_a_weight():
 def test_a_body_with_no_weight_at_all_is_a_clear_error():
     with pytest.raises(InputError, match="no positive weight"):
         BodySurface(BODY_V, BODY_F, np.zeros((len(BODY_V), 4)))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_nearest_painted_point_along_the_rim_is_the_nearest_of_all(seed):
+    # Brute force: Dijkstra over the whole body from every painted point.
+    import scipy.sparse.csgraph as csgraph
+
+    from usd_skin_transfer.core.geometry import mesh_edges
+    from usd_skin_transfer.core.source_weights import nearest_along_edges
+
+    V, F, W = messy_body(seed, [DEFECTS[seed % len(DEFECTS)], nonmanifold_edges], 0.3)
+    weighted = W.sum(axis=1) > 0
+    nearest, dist = nearest_along_edges(V, F, weighted)
+    E, _ = mesh_edges(F)
+    length = np.maximum(np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1), np.finfo(float).tiny)
+    graph = sp.csr_matrix((length, (E[:, 0], E[:, 1])), shape=(len(V), len(V)))
+    full = csgraph.dijkstra(graph, directed=False, indices=np.flatnonzero(weighted), min_only=True)
+    full[weighted] = np.inf
+    finite = np.isfinite(full)
+    assert np.array_equal(finite, nearest >= 0) and np.allclose(dist[finite], full[finite], rtol=1e-12)
+    assert weighted[nearest[finite]].all()

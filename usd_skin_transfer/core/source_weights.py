@@ -94,7 +94,7 @@ def filled_unweighted(V, F, W):
     empty = np.flatnonzero(~weighted)
     log.info("%d of %d body points have no weight; they are inpainted from the painted ones", empty.size, len(V))
     sources = np.flatnonzero(weighted)
-    nearest = _nearest_along_edges(V, F, weighted)[empty]
+    nearest = nearest_along_edges(V, F, weighted)[0][empty]
     reached, apart = empty[nearest >= 0], empty[nearest < 0]
     rows = [_harmonic(V, F, W, reached, sources, nearest[nearest >= 0])] if reached.size else []
     if apart.size:
@@ -129,24 +129,37 @@ def _harmonic(V, F, W, unknown, sources, nearest):
     return sp.csr_matrix(X)
 
 
-def _nearest_along_edges(V, F, weighted):
-    """(n,) each unweighted point's nearest weighted point along the mesh's edges; -1 where none.
+def nearest_along_edges(V, F, weighted):
+    """Each unweighted point's nearest weighted point along the mesh's edges.
 
     The nearest is always on the rim of the unweighted region (a path to any weighted
-    point meets the rim first), so only the edges that touch an unweighted point count.
+    point meets the rim first), so only the faces that touch an unweighted point count.
+
+    Parameters
+    ----------
+    V : (n,3) float array
+    F : (m,3) int array
+    weighted : (n,) bool array
+
+    Returns
+    -------
+    nearest : (n,) int64 array
+        -1 at weighted points and where no weighted point is reached.
+    dist : (n,) float array
+        The path's length; inf where ``nearest`` is -1.
     """
     F = np.asarray(F)
     edges, _ = mesh_edges(F[~weighted[F].all(axis=1)])
     edges = edges[~(weighted[edges[:, 0]] & weighted[edges[:, 1]])]
     rim = np.unique(edges[weighted[edges]])
-    nearest = np.full(len(V), -1, dtype=np.int64)
+    nearest, dist = np.full(len(V), -1, dtype=np.int64), np.full(len(V), np.inf)
     if rim.size == 0:
-        return nearest
+        return nearest, dist
     length = np.linalg.norm(V[edges[:, 0]] - V[edges[:, 1]], axis=1)
     # csgraph reads a stored zero as no edge: coincident points stay joined.
     length = np.maximum(length, np.finfo(np.float64).tiny)
     graph = sp.csr_matrix((length, (edges[:, 0], edges[:, 1])), shape=(len(V), len(V)))
-    dist, _, source = csgraph.dijkstra(graph, directed=False, indices=rim, min_only=True, return_predecessors=True)
-    reached = np.isfinite(dist) & ~weighted
-    nearest[reached] = source[reached]
-    return nearest
+    found, _, source = csgraph.dijkstra(graph, directed=False, indices=rim, min_only=True, return_predecessors=True)
+    reached = np.isfinite(found) & ~weighted
+    nearest[reached], dist[reached] = source[reached], found[reached]
+    return nearest, dist
