@@ -1,13 +1,14 @@
 """The numeric core: numpy, scipy, libigl and numba arrays in, arrays out; never ``pxr``.
 
 In dependency order: ``geometry`` (mesh array checks, triangulation),
-``laplacian``, ``nearest`` (copies from the nearest points, ties shared),
-``source_weights`` (the body's weights, every point weighted), ``matching`` (the
-body's search trees, closest point, the match test), ``cleanup`` (welding,
-pieces), ``orientation`` (consistent winding), ``islands`` (anchors for pieces
-with no match), ``cholesky``, ``inpainting``, ``neighbourhood``, ``layers``
-(inner layers of garments with thickness), ``smoothing``, ``influences``,
-``results`` and ``transfer`` (the front door).
+``laplacian``, ``rows`` (csr rows replaced), ``nearest`` (copies from the
+nearest points, ties shared), ``source_weights`` (the body's weights, every
+point weighted), ``matching`` (the body's search trees, closest point, the
+match test), ``cleanup`` (welding, pieces), ``orientation`` (consistent
+winding), ``islands`` (anchors for pieces with no match), ``cholesky``,
+``inpainting``, ``neighbourhood``, ``layers`` (inner layers of garments with
+thickness), ``smoothing``, ``influences``, ``results`` and ``transfer`` (the
+front door).
 The compiled loops and the CHOLMOD binding live in :mod:`.native`.
 
 The public names load on first access, so a module that only needs

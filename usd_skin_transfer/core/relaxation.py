@@ -23,7 +23,7 @@ transfer, or more (docs/quality.md), so it is off unless asked for (``relax_reac
 import numpy as np
 
 from . import contact, inpainting
-from .solve import set_rows
+from .rows import set_rows
 
 
 def spring_stiffness(mass, sq_dist, D, reach, contact_reach, width):

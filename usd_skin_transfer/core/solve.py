@@ -14,6 +14,7 @@ from ..errors import MeshError
 from . import cleanup, contact, inpainting, layers, neighbourhood, shells, winding
 from .matching import angle_ok, match
 from .native import jit
+from .rows import set_rows
 
 log = logging.getLogger(__name__)
 
@@ -21,14 +22,6 @@ log = logging.getLogger(__name__)
 def announce_stage(name):
     """Announce a stage; front ends (the CLI's progress line) read the ``stage`` attribute."""
     log.info("%s", name, extra={"stage": name})
-
-
-def set_rows(W, rows, values):
-    """Copy of csr ``W`` with ``rows`` ((r,) int) replaced by csr ``values`` ((r,J))."""
-    keep = np.ones(W.shape[0])
-    keep[rows] = 0.0
-    scatter = sp.csr_matrix((np.ones(rows.size), (rows, np.arange(rows.size))), shape=(W.shape[0], rows.size))
-    return (sp.diags(keep) @ W + scatter @ values).tocsr()
 
 
 class Solve:
@@ -183,4 +176,4 @@ class Solve:
         self.inpainted[rows] = True
 
 
-__all__ = ["Solve", "announce_stage", "set_rows"]
+__all__ = ["Solve", "announce_stage"]

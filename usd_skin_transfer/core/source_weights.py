@@ -18,6 +18,7 @@ from ..settings import TOLERANCES
 from .geometry import mesh_edges
 from .laplacian import cotangent_laplacian
 from .nearest import nearest_shares
+from .rows import set_rows
 
 log = logging.getLogger(__name__)
 
@@ -99,10 +100,7 @@ def filled_unweighted(V, F, W):
     rows = [_harmonic(V, F, W, reached, sources, nearest[nearest >= 0])] if reached.size else []
     if apart.size:
         rows.append(nearest_shares(V[sources], V[apart])[1] @ W[sources])
-    filled_rows = sp.vstack(rows).tocsr()
-    order = np.concatenate([reached, apart])
-    put = sp.csr_matrix((np.ones(order.size), (order, np.arange(order.size))), shape=(len(V), order.size))
-    filled = (sp.diags(weighted.astype(np.float64)) @ W + put @ filled_rows).tocsr()
+    filled = set_rows(W, np.concatenate([reached, apart]), sp.vstack(rows).tocsr())
     filled.eliminate_zeros()
     filled.sum_duplicates()
     return filled
@@ -117,16 +115,18 @@ def _harmonic(V, F, W, unknown, sources, nearest):
     F = np.asarray(F)
     around = np.zeros(len(V), dtype=bool)
     around[unknown] = True
-    L = cotangent_laplacian(V, F[around[F].any(axis=1)])  # the rows of the unknown points need only their faces
-    A = -L[unknown][:, unknown]
-    spring = TOLERANCES.factor_shift * (A.diagonal() + abs(A.diagonal()).mean() + np.finfo(np.float64).tiny)
-    rhs = (L[unknown][:, sources] @ W[sources] + sp.diags(spring) @ W[nearest]).toarray()
-    X = np.atleast_2d(splinalg.splu((A + sp.diags(spring)).tocsc()).solve(rhs).reshape(len(unknown), -1))
+    # The rows of the unknown points need only their own faces.
+    L_rows = cotangent_laplacian(V, F[around[F].any(axis=1)])[unknown]
+    A = -L_rows[:, unknown]
+    diagonal = A.diagonal()
+    spring = TOLERANCES.factor_shift * (diagonal + np.abs(diagonal).mean() + np.finfo(np.float64).tiny)
+    anchors = W[nearest].toarray()
+    rhs = (L_rows[:, sources] @ W[sources]).toarray() + spring[:, None] * anchors
+    X = splinalg.splu((A + sp.diags(spring)).tocsc()).solve(rhs).reshape(len(unknown), -1)
     X = np.clip(X, 0.0, None)
     X[X < TOLERANCES.weight_floor] = 0.0
     sums = X.sum(axis=1, keepdims=True)
-    X = np.divide(X, sums, out=W[nearest].toarray(), where=sums > 0)
-    return sp.csr_matrix(X)
+    return sp.csr_matrix(np.divide(X, sums, out=anchors, where=sums > 0))
 
 
 def nearest_along_edges(V, F, weighted):

@@ -17,7 +17,8 @@ from . import cleanup, influences, islands, neighbourhood, relaxation, shells, s
 from .matching import BodySurface
 from .nearest import nearest_shares
 from .results import IslandReport, TransferResult
-from .solve import Solve, announce_stage, set_rows
+from .rows import set_rows
+from .solve import Solve, announce_stage
 
 log = logging.getLogger(__name__)
 
