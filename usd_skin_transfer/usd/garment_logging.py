@@ -44,14 +44,14 @@ def _module_names(directory, prefix):
 
 
 @functools.cache
-def _core_loggers():
-    """The logger of every core module, made now if the module is not imported yet.
+def _filter_the_core():
+    """Put the naming filter on the logger of every core module, once, made now if need be.
 
     A logger's filters see only its own records, and a module imported later gets the
     logger made here, filter and all, from ``logging.getLogger(__name__)``.
     """
-    names = [_CORE, *_module_names(Path(__file__).parent.parent / "core", _CORE + ".")]
-    return [logging.getLogger(name) for name in names]
+    for name in (_CORE, *_module_names(Path(__file__).parent.parent / "core", _CORE + ".")):
+        logging.getLogger(name).addFilter(_NAMING)
 
 
 @contextlib.contextmanager
@@ -63,9 +63,7 @@ def naming_garment(path):
     path : str or Sdf.Path
         The garment prim being transferred.
     """
-    for logger in _core_loggers():
-        if _NAMING not in logger.filters:
-            logger.addFilter(_NAMING)
+    _filter_the_core()
     token = _garment_path.set(str(path))
     try:
         yield
