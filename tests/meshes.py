@@ -40,7 +40,7 @@ def grid_tube(n_around, n_along, radius, height, flare=0.0, y0=0.0, depth=0.8):
 def body_weights(V, n_joints=4, height=1.0):
     """Smooth weights along Y: (n, n_joints), rows sum to 1."""
     centers = np.linspace(0, height, n_joints)
-    W = np.exp(-((V[:, 1:2] - centers) ** 2) / 0.05)
+    W = np.exp(-np.minimum((V[:, 1:2] - centers) ** 2 / 0.05, 700.0))  # points far off stay finite
     return W / W.sum(axis=1, keepdims=True)
 
 

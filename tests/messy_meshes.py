@@ -7,7 +7,7 @@ new ``(V, F)`` with that defect added; none of them makes the mesh invalid
 
 import numpy as np
 
-from meshes import grid_tube
+from meshes import body_weights, grid_tube
 from usd_skin_transfer.core.geometry import split_in_four
 
 
@@ -186,8 +186,6 @@ def messy_body(seed, defects, unpainted=0.0):
     V, F = grid_tube(24, 24, 0.15, 1.0)
     for defect in defects:
         V, F = defect(rng, V, F)
-    centers = np.linspace(0.0, 1.0, 4)
-    W = np.exp(-np.minimum((V[:, 1:2] - centers) ** 2 / 0.05, 700.0))  # far-off pieces stay finite
-    W = W / W.sum(axis=1, keepdims=True)
+    W = body_weights(V)
     W[rng.random(len(W)) < unpainted] = 0.0
     return np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64), W
