@@ -7,6 +7,7 @@ from pxr import Sdf, Usd, UsdGeom, UsdSkel
 import usdbuild
 from usd_skin_transfer.errors import AuthoringError
 from usd_skin_transfer.usd import authoring, verification
+from usd_skin_transfer.usd.overlay import create_overlay
 
 K = 4
 
@@ -117,7 +118,7 @@ def test_overlay_layer_metadata_and_relative_sublayer(tmp_path):
     layer.Save()
     out = tmp_path / "out" / "char.skin.usda"
     out.parent.mkdir()
-    overlay = authoring.create_overlay(str(src), str(out))
+    overlay = create_overlay(str(src), str(out))
     assert list(overlay.subLayerPaths) == ["../in/char.usda"]
     assert overlay.defaultPrim == "Char" and overlay.timeCodesPerSecond == 30
     assert overlay.pseudoRoot.GetInfo("upAxis") == "Y"

@@ -6,7 +6,8 @@ stay all-or-nothing. Two placements:
 * in place: each garment's binding goes to the layer that *defines* the garment
   (found with ``Usd.PrimCompositionQuery``), through a node-aware edit target
   so referenced and payloaded assets are edited at their own paths;
-* overlay: everything goes to one new layer that sublayers the input.
+* overlay: everything goes to one new layer that sublayers the input
+  (:mod:`.overlay` creates it).
 
 Relationship targets cannot be mapped into a referenced layer, so
 ``skel:skeleton`` is authored where it maps, else inherited from an ancestor,
@@ -16,7 +17,6 @@ else in the layer stack that introduces the arc.
 import dataclasses
 import logging
 import os
-import uuid
 
 import numpy as np
 from pxr import Gf, Pcp, Sdf, Usd, UsdSkel, Vt
@@ -25,12 +25,6 @@ from ..errors import AuthoringError, prim_message
 from .schema_definition import CUSTOM_DATA_KEY
 
 log = logging.getLogger(__name__)
-
-# Stage metadata the overlay must carry; the time ones also keep Pcp from
-# scaling the sublayer's time samples by a fps mismatch.
-_OVERLAY_METADATA = ("defaultPrim", "upAxis", "metersPerUnit", "timeCodesPerSecond",
-                     "framesPerSecond", "startTimeCode", "endTimeCode")
-
 
 @dataclasses.dataclass(frozen=True)
 class GarmentBinding:
@@ -274,39 +268,3 @@ def shadowing_problems(stage, authored, skeleton):
     if not inherited or str(inherited.GetPath()) != skeleton:
         problems.append(f"skel:skeleton does not resolve to <{skeleton}>")
     return [prim_message(authored.path, p) for p in problems]
-
-
-def create_overlay(input_path, output_path):
-    """A new in-memory layer for ``output_path`` that sublayers ``input_path``.
-
-    The layer's identifier is a hidden sibling of ``output_path`` (never written
-    under that name) so it cannot clash with an open layer and relative asset
-    paths anchor in the output's directory.
-
-    Parameters
-    ----------
-    input_path, output_path : str
-
-    Returns
-    -------
-    Sdf.Layer
-    """
-    out_dir = os.path.dirname(os.path.abspath(output_path))
-    stem, ext = os.path.splitext(os.path.basename(output_path))
-    identifier = os.path.join(out_dir, f".{stem}.{uuid.uuid4().hex[:12]}.overlay{ext}")
-    fmt = Sdf.FileFormat.FindByExtension(ext.lstrip(".") or "usda")
-    layer = Sdf.Layer.New(fmt, identifier)
-    if layer is None:
-        raise AuthoringError(f"{output_path}: cannot create the overlay layer")
-    source = Sdf.Layer.FindOrOpen(input_path)
-    relative = os.path.relpath(os.path.abspath(input_path), out_dir).replace(os.sep, "/")
-    layer.subLayerPaths.append(relative if relative.startswith(".") else "./" + relative)
-    _copy_metadata(source, layer)
-    return layer
-
-
-def _copy_metadata(source, layer):
-    for key in _OVERLAY_METADATA:
-        if source is not None and source.pseudoRoot.HasInfo(key):
-            layer.pseudoRoot.SetInfo(key, source.pseudoRoot.GetInfo(key))
-    layer.documentation = "usd_skin_transfer overlay: garment skin bindings"

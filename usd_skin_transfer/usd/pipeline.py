@@ -32,6 +32,7 @@ from ..quality.report import StageReport
 from ..settings import DEFAULT_SETTINGS
 from . import authoring, resume, saving, verification
 from .combinations import MAX_COMBINATIONS, combinations
+from .overlay import create_overlay
 from .runs import compute_runs, labelled
 from .variants import Choice, apply_selection, in_place_target, overlay_target
 
@@ -66,7 +67,7 @@ def transfer_stage(stage, output=None, *, settings=None, garments=None, bodies=N
     report_dir : str or os.PathLike, optional
         Directory for ``report.json`` (and pictures when available).
     quality : bool
-        Fill ``GarmentReport.quality`` through :func:`.jobs.quality_hook`.
+        Fill ``GarmentReport.quality`` through :func:`.report_figures.quality_hook`.
     truth : str or os.PathLike, optional
         ``.npz`` of reference weights (``joints`` + one array per prim path); adds the
         error against them to the quality figures (implies ``quality``).
@@ -181,7 +182,7 @@ def _open(stage_path, output):
     layer = saving.open_layer(stage_path)
     if not output:
         return Usd.Stage.Open(layer, Usd.Stage.LoadAll), None, None
-    overlay = authoring.create_overlay(stage_path, output)
+    overlay = create_overlay(stage_path, output)
     carried = resume.carry_over(overlay, output)
     return Usd.Stage.Open(overlay, Usd.Stage.LoadAll), overlay, carried
 

@@ -59,7 +59,7 @@ def carry_over(overlay, output):
     Parameters
     ----------
     overlay : Sdf.Layer
-        The new, still empty overlay (``authoring.create_overlay``).
+        The new, still empty overlay (``overlay.create_overlay``).
     output : str
         Its file path.
 
