@@ -9,13 +9,13 @@ from pxr import Usd, UsdGeom, UsdSkel, Vt
 
 import usdbuild as ub
 from usd_skin_transfer.errors import BindingError, MeshError
-from usd_skin_transfer.usd import meshdata
+from usd_skin_transfer.usd import bind_pose, meshdata
 from usd_skin_transfer.usd.discovery import discover
 
 
 def _load(ch):
     plan = discover(ch.stage)[0]
-    skel = meshdata.read_skeleton(ch.stage, plan.skeleton)
+    skel = bind_pose.read_skeleton(ch.stage, plan.skeleton)
     return plan, skel
 
 
@@ -57,11 +57,11 @@ def test_rest_derived_from_bind_when_missing():
 def test_read_skeleton_errors():
     ch = ub.make_character()
     with pytest.raises(BindingError, match="</Char/Body/Torso>: is not a Skeleton"):
-        meshdata.read_skeleton(ch.stage, "/Char/Body/Torso")
+        bind_pose.read_skeleton(ch.stage, "/Char/Body/Torso")
     UsdSkel.Skeleton(ch.stage.GetPrimAtPath(ch.skeleton)).GetBindTransformsAttr().Set(
         Vt.Matrix4dArray(3))
     with pytest.raises(BindingError, match="</Char/Skel>: bindTransforms has 3 matrices for 17"):
-        meshdata.read_skeleton(ch.stage, ch.skeleton)
+        bind_pose.read_skeleton(ch.stage, ch.skeleton)
 
 
 # --- body -----------------------------------------------------------------
@@ -135,7 +135,7 @@ def test_body_of_another_skeleton_is_an_error():
     ub.define_skeleton(ch.stage, "/Char/Kid/Skel")
     ub.add_body(ch.stage, "/Char/Kid/Body", "/Char/Kid/Skel", *ub.body_geometry())
     plan = discover(ch.stage, bodies=["/Char/Body/Torso"])[0]
-    skel = meshdata.read_skeleton(ch.stage, plan.skeleton)
+    skel = bind_pose.read_skeleton(ch.stage, plan.skeleton)
     other = dataclasses.replace(plan, bodies=("/Char/Kid/Body",))
     with pytest.raises(BindingError, match="</Char/Kid/Body>: is bound to </Char/Kid/Skel>, not to </Char/Skel>"):
         meshdata.read_body(ch.stage, other, skel)
@@ -294,7 +294,7 @@ def test_layer_composition_garments_line_up(tmp_path):
     case = ub.write_layer_composition(tmp_path)
     stage = Usd.Stage.Open(case.root_layer)
     plan = discover(stage)[0]
-    skel = meshdata.read_skeleton(stage, plan.skeleton)
+    skel = bind_pose.read_skeleton(stage, plan.skeleton)
     body = meshdata.read_body(stage, plan, skel)
     assert body.points.shape == (72, 3)
     expected = {"Pants": 1, "Shirt": 0, "Hat": 2, "Jacket": 3}
@@ -312,7 +312,7 @@ def test_layer_composition_garments_line_up(tmp_path):
 def test_real_case_body_and_garments(shared_cases):
     stage = Usd.Stage.Open(str(shared_cases / "rpm_dress_heels" / "stage.usda"))
     plan = discover(stage)[0]
-    skel = meshdata.read_skeleton(stage, plan.skeleton)
+    skel = bind_pose.read_skeleton(stage, plan.skeleton)
     assert len(skel.joints) == 56 and skel.parents[0] == -1
     body = meshdata.read_body(stage, plan, skel)
     assert body.weights.shape == (body.points.shape[0], 56) and body.points.shape == (3712, 3)

@@ -13,7 +13,7 @@ from test_batch import move_garment, stamps
 from test_pipeline import assert_verified
 from usd_skin_transfer import TransferSettings, transfer_stage
 from usd_skin_transfer.cli import main
-from usd_skin_transfer.usd import discovery, meshdata, pipeline, provenance
+from usd_skin_transfer.usd import bind_pose, discovery, meshdata, pipeline, provenance
 from usd_skin_transfer.usd.schema_definition import CUSTOM_DATA_KEY
 
 SHIRT, COAT = "/Char/Garments/Shirt", "/Char/Garments/Coat"
@@ -103,7 +103,7 @@ def test_an_overlay_rerun_carries_the_bindings_over_and_leaves_the_file_alone(ch
 def test_the_digest_covers_every_input_of_the_result(char):
     stage = Usd.Stage.Open(str(char))
     plan = discovery.discover(stage)[0]
-    skeleton = meshdata.read_skeleton(stage, plan.skeleton)
+    skeleton = bind_pose.read_skeleton(stage, plan.skeleton)
     body = meshdata.read_body(stage, plan, skeleton)
     garment = meshdata.read_garment(stage, SHIRT, skeleton)
     settings = TransferSettings()

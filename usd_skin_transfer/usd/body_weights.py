@@ -78,7 +78,7 @@ def read_weights(query, path, n_points, skeleton, t):
         Prim path used in error messages.
     n_points : int
         Number of points of the mesh.
-    skeleton : meshdata.SkeletonInfo
+    skeleton : bind_pose.SkeletonInfo
         ``joints`` (J,) and ``path`` of the skeleton the mesh is bound to.
     t : Usd.TimeCode
         Bind time.

@@ -20,7 +20,7 @@ import time
 from ..core.surface_cache import SURFACES, surface_key
 from ..errors import AuthoringError, SkinTransferError, prim_message
 from ..quality.report import GarmentReport
-from . import authoring, meshdata, provenance, schema, variants
+from . import authoring, bind_pose, meshdata, provenance, schema, variants
 from .garment_logging import naming_garment
 from .report_figures import earlier_picture, picture_hook, quality_hook
 
@@ -90,7 +90,7 @@ def compute_jobs(stage, plans, result, options):
     jobs, failures = [], []
     total = sum(len(plan.garments) for plan in plans)
     for plan in plans:
-        skeleton = meshdata.read_skeleton(stage, plan.skeleton)
+        skeleton = bind_pose.read_skeleton(stage, plan.skeleton)
         if options.get("truth"):
             from ..quality import evaluation  # only --truth pays for the metrics' imports
 

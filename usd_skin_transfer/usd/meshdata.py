@@ -1,4 +1,4 @@
-"""Read skeletons, bodies and garments into numpy arrays in skeleton space.
+"""Read bodies and garments into numpy arrays in skeleton space (the skeleton: :mod:`.bind_pose`).
 
 Everything the numeric core sees is in the Skeleton's space at bind time, the
 space UsdSkel skins into (note 1.4): body points go through the body's own
@@ -19,29 +19,12 @@ from pxr import Usd, UsdGeom, UsdSkel
 
 from ..core import geometry
 from ..errors import BindingError, MeshError, prim_message
+from .bind_pose import bind_time, gf_matrix
 from .body_weights import read_weights, stacked_weights
 
 logger = logging.getLogger(__name__)
 
 DEFAULT_SKINNING_METHOD = "classicLinear"
-
-
-@dataclasses.dataclass(frozen=True)
-class SkeletonInfo:
-    """A Skeleton at bind time (row-vector matrices, float64).
-
-    ``bind_transforms`` (J,4,4) skeleton space; ``rest_local`` (J,4,4) joint
-    local; ``parents`` (J,) int with -1 for roots; ``skel_to_world`` (4,4);
-    ``up`` (3,) the stage's up axis in skeleton space (unit).
-    """
-
-    path: str
-    joints: tuple
-    parents: np.ndarray
-    bind_transforms: np.ndarray
-    rest_local: np.ndarray
-    skel_to_world: np.ndarray
-    up: np.ndarray = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -77,100 +60,6 @@ class GarmentArrays:
     points: np.ndarray
     triangles: np.ndarray
     geom_bind: np.ndarray
-
-
-def bind_time(attr):
-    """``Default`` if ``attr`` has a default value, else ``EarliestTime``.
-
-    Parameters
-    ----------
-    attr : Usd.Attribute
-
-    Returns
-    -------
-    Usd.TimeCode
-    """
-    if attr.Get(Usd.TimeCode.Default()) is not None:
-        return Usd.TimeCode.Default()
-    return Usd.TimeCode.EarliestTime()
-
-
-def _matrix(gf):
-    return np.array(gf, dtype=np.float64).reshape(4, 4)
-
-
-def _matrices(vt, n):
-    arr = np.array(vt, dtype=np.float64)
-    return arr.reshape(n, 4, 4)
-
-
-# ---------------------------------------------------------------------------
-# skeleton
-
-
-def read_skeleton(stage, skeleton_path):
-    """Read a Skeleton's joints, topology and bind/rest transforms.
-
-    Parameters
-    ----------
-    stage : Usd.Stage
-    skeleton_path : str
-
-    Returns
-    -------
-    SkeletonInfo
-        ``rest_local`` is derived from ``bind_transforms`` when
-        ``restTransforms`` is missing or of the wrong length.
-
-    Raises
-    ------
-    BindingError
-        Not a Skeleton, no joints, invalid topology, or ``bindTransforms`` not
-        one per joint.
-    """
-    prim = stage.GetPrimAtPath(skeleton_path)
-    if not prim or not prim.IsA(UsdSkel.Skeleton):
-        raise BindingError(prim_message(skeleton_path, "is not a Skeleton prim"))
-    skel = UsdSkel.Skeleton(prim)
-    joints = tuple(str(j) for j in (skel.GetJointsAttr().Get() or ()))
-    if not joints:
-        raise BindingError(prim_message(skeleton_path, "Skeleton has no joints"))
-    topology = UsdSkel.Topology(list(joints))
-    ok, why = topology.Validate()
-    if not ok:
-        raise BindingError(prim_message(skeleton_path, f"invalid joint topology: {why}"))
-    bind_attr = skel.GetBindTransformsAttr()
-    t = bind_time(bind_attr)
-    bind = bind_attr.Get(t)
-    if bind is None or len(bind) != len(joints):
-        raise BindingError(prim_message(skeleton_path, (
-            f"bindTransforms has {0 if bind is None else len(bind)} matrices "
-            f"for {len(joints)} joints")))
-    rest = skel.GetRestTransformsAttr().Get(t)
-    if rest is None or len(rest) != len(joints):
-        if rest is not None:
-            logger.warning("%s", prim_message(skeleton_path, (
-                f"restTransforms has {len(rest)} matrices for {len(joints)} joints; "
-                "deriving rest from bind")))
-        rest = UsdSkel.ComputeJointLocalTransforms(topology, bind)
-    skel_to_world = _matrix(skel.ComputeLocalToWorldTransform(t))
-    return SkeletonInfo(
-        path=str(prim.GetPath()),
-        joints=joints,
-        parents=np.array(topology.GetParentIndices(), dtype=np.int64),
-        bind_transforms=_matrices(bind, len(joints)),
-        rest_local=_matrices(rest, len(joints)),
-        skel_to_world=skel_to_world,
-        up=_stage_up(stage, skel_to_world),
-    )
-
-
-def _stage_up(stage, skel_to_world):
-    """The stage's up axis as a unit skeleton-space direction (row vectors: d_world = d · S)."""
-    world = np.eye(3)[2 if UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z else 1]
-    local = world @ np.linalg.pinv(skel_to_world[:3, :3])
-    norm = np.linalg.norm(local)
-    return local / norm if norm > 1e-12 else world
 
 
 # ---------------------------------------------------------------------------
@@ -218,7 +107,7 @@ def _read_one_body(cache, prim, skeleton):
         raise BindingError(prim_message(path, (
             f"is bound to <{bound_to.GetPath()}>, not to <{skeleton.path}>")))
     points, triangles, t = _read_mesh(prim)
-    geom_bind = _matrix(query.GetGeomBindTransform(t))
+    geom_bind = gf_matrix(query.GetGeomBindTransform(t))
     weights = read_weights(query, path, len(points), skeleton, t)
     method = str(query.GetSkinningMethod() or DEFAULT_SKINNING_METHOD)
     return (geometry.transform_points(points, geom_bind),
@@ -300,7 +189,7 @@ def read_garment(stage, garment_path, skeleton):
         raise MeshError(prim_message(garment_path, "garment is not a Mesh prim"))
     points, triangles, t = _read_mesh(prim)
     skel_prim = stage.GetPrimAtPath(skeleton.path)
-    geom_bind = _matrix(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(t)
+    geom_bind = gf_matrix(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(t)
                         * UsdGeom.Xformable(skel_prim).ComputeLocalToWorldTransform(t).GetInverse())
     return GarmentArrays(
         path=str(prim.GetPath()),

@@ -18,8 +18,8 @@ from pxr import Sdf, UsdGeom
 from ..errors import AuthoringError, DiscoveryError, SkinTransferError, prim_message
 from ..quality.report import selection_label
 from . import discovery, variants
+from .bind_pose import bind_time
 from .jobs import compute_jobs
-from .meshdata import bind_time
 
 
 @dataclasses.dataclass

@@ -16,7 +16,7 @@ from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt
 from ..core.geometry import transform_points
 from ..errors import prim_message
 from ..settings import TOLERANCES
-from .meshdata import bind_time
+from .bind_pose import bind_time
 
 log = logging.getLogger(__name__)
 
@@ -62,7 +62,7 @@ class VerificationReport:
 
 
 def _bind_points(prim):
-    """(bind time, points) of a garment; see :func:`.meshdata.bind_time`."""
+    """(bind time, points) of a garment; see :func:`.bind_pose.bind_time`."""
     attr = UsdGeom.PointBased(prim).GetPointsAttr()
     time = bind_time(attr)
     return time, attr.Get(time)
