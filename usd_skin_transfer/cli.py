@@ -14,6 +14,7 @@ import logging
 import sys
 
 from . import __version__
+from .console import configure_logging
 from .errors import SettingsError, SkinTransferError
 from .settings import DEFAULT_SETTINGS, ISLAND_POLICIES, PRUNE_MODES, SOLVERS
 from .usd.combinations import MAX_COMBINATIONS, SCOPES
@@ -166,52 +167,6 @@ def _values(parser, pairs):
     return values
 
 
-class _ProgressHandler(logging.Handler):
-    """One rewritten stderr line: ``[i/n] <garment>: <stage>``.
-
-    Garment records carry ``progress=(i, n)``; the transfer's stage records carry
-    ``stage`` and refine the current garment's line.
-    """
-
-    def __init__(self, stream):
-        super().__init__(logging.INFO)
-        self.stream = stream
-        self.current = ""
-        self.addFilter(lambda record: hasattr(record, "progress") or hasattr(record, "stage"))
-
-    def emit(self, record):
-        if hasattr(record, "progress"):
-            i, n = record.progress
-            self.current = f"[{i}/{n}] {record.getMessage()}"
-            line = self.current
-        else:
-            line = f"{self.current}: {record.stage}"
-        self.stream.write(f"\r\033[K{line}")
-        self.stream.flush()
-
-    def clear(self):
-        self.stream.write("\r\033[K")
-        self.stream.flush()
-
-
-def _configure_logging(args, per_garment=True):
-    level = logging.DEBUG if args.debug else logging.ERROR if args.quiet else logging.WARNING
-    handler = logging.StreamHandler(sys.stderr)
-    handler.setFormatter(logging.Formatter(f"{PROG}: %(levelname)s: %(message)s"))
-    handler.addFilter(lambda record: not (hasattr(record, "progress") or hasattr(record, "stage"))
-                      or args.debug)
-    package = logging.getLogger(__package__)
-    package.handlers[:] = [handler]
-    package.setLevel(logging.DEBUG if args.debug else logging.INFO)
-    handler.setLevel(level)
-    package.propagate = False
-    progress = None
-    if per_garment and not args.quiet and not args.debug and sys.stderr.isatty():
-        progress = _ProgressHandler(sys.stderr)
-        package.addHandler(progress)
-    return progress
-
-
 def _fail(exc, args):
     if args.debug:
         log.exception("failed")
@@ -287,7 +242,7 @@ def main(argv=None):
         return exc.code if isinstance(exc.code, int) else 2
     package = logging.getLogger(__package__)
     saved = (list(package.handlers), package.level, package.propagate)
-    progress = _configure_logging(args, per_garment=command == "")
+    progress = configure_logging(PROG, __package__, args, per_garment=command == "")
     try:
         if command == "batch":
             from .batch.command import run_command
