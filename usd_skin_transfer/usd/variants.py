@@ -28,6 +28,8 @@ import dataclasses
 
 from pxr import Pcp, Sdf, Usd
 
+from .bind_pose import bind_time
+
 
 @dataclasses.dataclass(frozen=True, order=True)
 class Choice:
@@ -87,9 +89,12 @@ def _home(prim):
     node = index.GetNodeProvidingSpec(spec)
     points = prim.GetAttribute("points")
     if points:
-        stack = points.GetPropertyStack(Usd.TimeCode.Default())
-        source = points.GetResolveInfo(Usd.TimeCode.Default()).GetNode()
-        if stack and source is not None and source != node and _below(source, node):
+        # At the bind time the points are read at: points with only time samples resolve to
+        # nothing at Default, and their node is then an invalid one.
+        time = bind_time(points)
+        stack = points.GetPropertyStack(time)
+        source = points.GetResolveInfo(time).GetNode()
+        if stack and source and source != node and _below(source, node):
             return index, source, stack[0].layer, True
     return index, node, spec.layer, False
 
