@@ -1,0 +1,168 @@
+"""One garment, encoded every way a pipeline sends it: the same weights each time.
+
+The garment keeps its place on the body and its points' order. Only the way the stage
+encodes it changes: the layer it lives in (the root layer, a sublayer, a reference, a
+payload, a selected variant), its own transform (moved, turned, mirrored, scaled), its
+polygons (quads or triangles, wound right- or left-handed), whether its points are a
+default value or a time sample, and whether the binding goes in place or into an
+overlay. Each encoding must bind, pass verification, and give the weights the plain
+encoding gives, in the order of its points.
+"""
+
+import itertools
+
+import numpy as np
+import pytest
+from pxr import Sdf, Usd, UsdGeom, UsdSkel, Vt
+
+import usdbuild
+from test_pipeline import assert_verified
+from usd_skin_transfer import transfer_stage
+
+GARMENT = "/Char/Garments/Piece"
+PLACEMENTS = ("root", "sublayer", "reference", "payload", "variant")
+# Transforms exact in binary (quarter turns, mirrors, powers of two) but for the
+# translation, whose float32 rounding of the local points is the only noise.
+TRANSFORMS = {
+    "none": None,
+    "moved": usdbuild.matrix(translate=(0.25, -0.5, 0.125)),
+    "turned": usdbuild.matrix(rotate_axis=(0, 1, 0), degrees=90.0, translate=(0.5, 0.0, 0.0)),
+    "mirrored": usdbuild.matrix(scale=(-1.0, 1.0, 1.0)),
+    "scaled": usdbuild.matrix(scale=(2.0, 0.5, 1.0), rotate_axis=(1, 0, 0), degrees=-90.0),
+}
+#: Largest weight difference allowed: the moved garment's points are float32 in its own frame.
+WEIGHT_TOLERANCE = 1e-5
+
+
+def _local_garment(xform, left_handed, triangles):
+    """The garment's (points, counts, indices) in its own frame, wound as asked."""
+    points, counts, indices = usdbuild.garment_geometry(0)
+    if triangles:
+        quads = np.asarray(indices).reshape(-1, 4)
+        # The same fan the reader cuts quads into, so the triangles do not change.
+        indices = quads[:, [0, 1, 2, 0, 2, 3]].ravel()
+        counts = np.full(2 * len(quads), 3)
+    matrix = np.eye(4) if xform is None else np.asarray(xform)
+    local = usdbuild.transform(points, np.linalg.inv(matrix))
+    if (np.linalg.det(matrix[:3, :3]) < 0) != left_handed:
+        indices = usdbuild.reverse_polygons(counts, indices)
+    return local, counts, indices
+
+
+def _author_mesh(stage, path, xform, left_handed, triangles, sampled):
+    local, counts, indices = _local_garment(xform, left_handed, triangles)
+    mesh = usdbuild.add_mesh(stage, path, local, counts, indices, xform=xform)
+    if left_handed:
+        mesh.CreateOrientationAttr(UsdGeom.Tokens.leftHanded)
+    if sampled:
+        attr = mesh.GetPointsAttr()
+        attr.Clear()
+        attr.Set(Vt.Vec3fArray.FromNumpy(np.asarray(local, np.float32)), Usd.TimeCode(1.0))
+    return mesh
+
+
+def build(directory, placement, transform="none", left_handed=False, triangles=False, sampled=False):
+    """The standard character in ``char.usda`` with the garment encoded as asked; its path."""
+    path = directory / "char.usda"
+    character = usdbuild.make_character(str(path), garments=())
+    stage = character.stage
+    mesh_args = (TRANSFORMS[transform], left_handed, triangles, sampled)
+    UsdGeom.Xform.Define(stage, "/Char/Garments")
+    if placement == "root":
+        _author_mesh(stage, GARMENT, *mesh_args)
+    elif placement == "sublayer":
+        layer = usdbuild.new_stage(str(directory / "piece.usda"))
+        layer.OverridePrim("/Char")
+        UsdGeom.Xform.Define(layer, "/Char/Garments")
+        _author_mesh(layer, GARMENT, *mesh_args)
+        layer.GetRootLayer().Save()
+        stage.GetRootLayer().subLayerPaths.append("./piece.usda")
+    elif placement in ("reference", "payload"):
+        asset = usdbuild.new_stage(str(directory / "piece.usda"))
+        _author_mesh(asset, "/Piece", *mesh_args)
+        asset.SetDefaultPrim(asset.GetPrimAtPath("/Piece"))
+        asset.GetRootLayer().Save()
+        prim = stage.DefinePrim(GARMENT)
+        arcs = prim.GetReferences() if placement == "reference" else prim.GetPayloads()
+        (arcs.AddReference if placement == "reference" else arcs.AddPayload)("./piece.usda")
+    else:
+        group = stage.GetPrimAtPath("/Char/Garments")
+        outfit = group.GetVariantSets().AddVariantSet("outfit")
+        for name in ("bare", "dressed"):
+            outfit.AddVariant(name)
+        outfit.SetVariantSelection("dressed")
+        with outfit.GetVariantEditContext():
+            _author_mesh(stage, GARMENT, *mesh_args)
+        outfit.SetVariantSelection("dressed")
+    stage.GetRootLayer().Save()
+    return path
+
+
+def bound_weights(path, overlay=None):
+    """Bind the garment (in place, or into ``overlay``), verify it, and return its (n, J) weights."""
+    report = transfer_stage(path, overlay)
+    assert report.ok and [g.status for g in report.garments] == ["bound"], report.to_dict()
+    stage = assert_verified(overlay or path, [GARMENT], "/Char/Skel")
+    binding = UsdSkel.BindingAPI(stage.GetPrimAtPath(GARMENT))
+    indices, weights = binding.GetJointIndicesPrimvar(), binding.GetJointWeightsPrimvar()
+    k = indices.GetElementSize()
+    rows = np.repeat(np.arange(len(indices.Get()) // k), k)
+    dense = np.zeros((len(indices.Get()) // k, len(usdbuild.JOINTS)))
+    np.add.at(dense, (rows, np.asarray(indices.Get())), np.asarray(weights.Get()))
+    return dense
+
+
+@pytest.fixture(scope="module")
+def plain_weights(tmp_path_factory):
+    return bound_weights(build(tmp_path_factory.mktemp("plain"), "root"))
+
+
+# Every placement with every transform, in place and into an overlay; the winding, the
+# triangles and the time samples vary along with them so that each placement meets each value.
+ENCODINGS = [(placement, transform, (a + b) % 2 == 1, (a + b // 2) % 2 == 1, b % 3 == a % 3, overlay)
+             for (a, placement), (b, transform), overlay
+             in itertools.product(enumerate(PLACEMENTS), enumerate(TRANSFORMS), (False, True))]
+
+
+@pytest.mark.parametrize("placement,transform,left_handed,triangles,sampled,overlay", ENCODINGS,
+                         ids=["-".join(str(v) for v in e) for e in ENCODINGS])
+def test_every_encoding_gives_the_plain_encodings_weights(tmp_path, plain_weights, placement, transform,
+                                                          left_handed, triangles, sampled, overlay):
+    path = build(tmp_path, placement, transform, left_handed, triangles, sampled)
+    weights = bound_weights(path, tmp_path / "out.usda" if overlay else None)
+    assert np.abs(weights - plain_weights).max() < WEIGHT_TOLERANCE
+
+
+def test_the_encodings_cover_every_value_under_every_placement():
+    for placement in PLACEMENTS:
+        mine = [e for e in ENCODINGS if e[0] == placement]
+        assert {e[1] for e in mine} == set(TRANSFORMS)
+        for column in range(2, 6):
+            assert {e[column] for e in mine} == {False, True}, (placement, column)
+
+
+def test_the_layers_the_garment_lives_in_are_its_own(tmp_path):
+    """In place, the binding lands in the layer that defines the garment, not the root layer."""
+    for placement in ("sublayer", "reference", "payload"):
+        directory = tmp_path / placement
+        directory.mkdir()
+        path = build(directory, placement)
+        bound_weights(path)
+        asset = Sdf.Layer.FindOrOpen(str(directory / "piece.usda"))
+        spec_path = GARMENT if placement == "sublayer" else "/Piece"
+        assert asset.GetPropertyAtPath(f"{spec_path}.primvars:skel:jointWeights"), placement
+        root = Sdf.Layer.FindOrOpen(str(path))
+        assert not root.GetPropertyAtPath(f"{GARMENT}.primvars:skel:jointWeights"), placement
+
+
+def test_a_body_whose_points_are_only_a_time_sample_gives_the_same_weights(tmp_path, plain_weights):
+    """An animated cache exports the body's points at a time; the rest pose is its earliest."""
+    path = build(tmp_path, "root")
+    stage = Usd.Stage.Open(str(path))
+    points = UsdGeom.Mesh(stage.GetPrimAtPath("/Char/Body/Torso")).GetPointsAttr()
+    rest = points.Get()
+    points.Clear()
+    points.Set(rest, Usd.TimeCode(101.0))
+    points.Set(Vt.Vec3fArray.FromNumpy(np.asarray(rest, np.float32) * 1.5), Usd.TimeCode(102.0))
+    stage.GetRootLayer().Save()
+    assert np.abs(bound_weights(path) - plain_weights).max() < WEIGHT_TOLERANCE
