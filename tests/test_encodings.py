@@ -13,7 +13,7 @@ import itertools
 
 import numpy as np
 import pytest
-from pxr import Sdf, Usd, UsdGeom, UsdSkel, Vt
+from pxr import Sdf, Usd, UsdGeom, UsdSkel, UsdUtils, Vt
 
 import usdbuild
 from test_pipeline import assert_verified
@@ -166,3 +166,63 @@ def test_a_body_whose_points_are_only_a_time_sample_gives_the_same_weights(tmp_p
     points.Set(Vt.Vec3fArray.FromNumpy(np.asarray(rest, np.float32) * 1.5), Usd.TimeCode(102.0))
     stage.GetRootLayer().Save()
     assert np.abs(bound_weights(path) - plain_weights).max() < WEIGHT_TOLERANCE
+
+
+def _xform_ops_garment(stage):
+    """The garment placed by translate, rotateY and scale ops (not one matrix), points compensated."""
+    points, counts, indices = usdbuild.garment_geometry(0)
+    mesh = usdbuild.add_mesh(stage, GARMENT, points, counts, indices)
+    xformable = UsdGeom.Xformable(mesh)
+    xformable.AddTranslateOp().Set((0.25, 0.5, -0.25))
+    xformable.AddRotateYOp().Set(90.0)
+    xformable.AddScaleOp().Set((2.0, 1.0, 0.5))
+    world = np.asarray(xformable.ComputeLocalToWorldTransform(Usd.TimeCode.Default()))
+    mesh.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(
+        usdbuild.transform(points, np.linalg.inv(world)).astype(np.float32)))
+
+
+def _character(directory, name, **options):
+    """The standard character with options of ``make_character``, the garment lined up with its body."""
+    path = directory / "char.usda"
+    group_xform = options.pop("group_xform", None)
+    c = usdbuild.make_character(str(path), garments=(), **options)
+    group = UsdGeom.Xform.Define(c.stage, "/Char/Garments")
+    if group_xform is not None:
+        usdbuild.set_xform(group.GetPrim(), group_xform)
+    if name == "xform ops":
+        _xform_ops_garment(c.stage)
+    else:
+        usdbuild.add_garment(c.stage, GARMENT, *usdbuild.garment_geometry(0), skeleton=c.skeleton)
+    if name == "Z-up":
+        usdbuild.make_z_up(c.stage)
+    c.stage.GetRootLayer().Save()
+    if name == "binary":
+        binary = directory / "char.usdc"
+        Sdf.Layer.FindOrOpen(str(path)).Export(str(binary))
+        return binary
+    if name == "usdz package":
+        package = directory / "char.usdz"
+        assert UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(path)), str(package))
+        return package
+    return path
+
+
+CHARACTERS = {
+    "SkelRoot moved and turned": dict(root_xform=usdbuild.matrix(translate=(1.0, 0.0, -2.0), degrees=90.0)),
+    "skeleton moved": dict(skeleton_offset=(0.5, 0.0, 0.25)),
+    "body geomBindTransform": dict(body_geom_bind=usdbuild.matrix(translate=(0.0, -1.0, 0.0), degrees=90.0)),
+    "body skel:joints a reordered subset": dict(body_joints_subset=True),
+    "garment group moved": dict(group_xform=usdbuild.matrix(translate=(0.0, 0.25, 0.5), degrees=-90.0)),
+    "xform ops": {},
+    "Z-up": {},
+    "binary": {},
+    "usdz package": {},
+}
+
+
+@pytest.mark.parametrize("name", CHARACTERS)
+def test_every_character_encoding_gives_the_plain_encodings_weights(tmp_path, plain_weights, name):
+    path = _character(tmp_path, name, **CHARACTERS[name])
+    # A package cannot be written into, so it gets an overlay (in place it is refused: test_failures).
+    overlay = tmp_path / "out.usda" if name in ("binary", "usdz package") else None
+    assert np.abs(bound_weights(path, overlay) - plain_weights).max() < WEIGHT_TOLERANCE
