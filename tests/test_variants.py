@@ -205,8 +205,9 @@ def test_named_garment_in_one_variant_only(wardrobe, tmp_path):
         transfer_stage(wardrobe.root_layer, tmp_path / "out.usda", garments=["/Character/Nope"])
 
 
-def _sized_shirt_stage(path):
-    """A shirt defined outside any variant whose points come from a set ``size``."""
+def _sized_shirt_stage(path, sampled=False):
+    """A shirt defined outside any variant whose points come from a set ``size`` (as a time
+    sample with ``sampled``, as an exported cache brings them)."""
     c = usdbuild.make_character(str(path))
     stage = c.stage
     shirt = c.garments[0]
@@ -218,7 +219,8 @@ def _sized_shirt_stage(path):
         size.SetVariantSelection(name)
         with size.GetVariantEditContext():
             scaled = points * (scale, 1.0, scale)
-            UsdGeom.Mesh(stage.GetPrimAtPath(shirt)).GetPointsAttr().Set(scaled.astype(np.float32))
+            time = Usd.TimeCode(1.0) if sampled else Usd.TimeCode.Default()
+            UsdGeom.Mesh(stage.GetPrimAtPath(shirt)).GetPointsAttr().Set(scaled.astype(np.float32), time)
     size.SetVariantSelection("m")
     spec = stage.GetRootLayer().GetPrimAtPath(shirt)
     spec.RemoveProperty(spec.properties["points"])     # else the local opinion wins over both
@@ -227,9 +229,10 @@ def _sized_shirt_stage(path):
 
 
 @MODES
-def test_a_set_that_swaps_the_points_of_a_garment_defined_outside_it(tmp_path, overlay):
+@pytest.mark.parametrize("sampled", [False, True], ids=["default", "time-sampled"])
+def test_a_set_that_swaps_the_points_of_a_garment_defined_outside_it(tmp_path, overlay, sampled):
     """A LOD-like set: the Mesh is defined once, its points come from each variant."""
-    c = _sized_shirt_stage(tmp_path / "char.usda")
+    c = _sized_shirt_stage(tmp_path / "char.usda", sampled)
     out = tmp_path / "out.usda" if overlay else None
     report = transfer_stage(tmp_path / "char.usda", out)
     assert [(g.status, g.variants[0]["variant"]) for g in report.garments] == [
