@@ -9,6 +9,7 @@ import usdbuild
 from messy_meshes import DEFECTS, messy_garment
 from test_pipeline import assert_verified
 from usd_skin_transfer import transfer_stage
+from usd_skin_transfer.cli import main
 
 SKEL = "/Char/Skel"
 GARMENT = "/Char/Garments/Piece"
@@ -190,3 +191,22 @@ def test_centimetres_and_metres_give_the_same_weights(tmp_path):
         for garment in (c.garments[0], GARMENT):
             assert np.abs(_weights(tmp_path / "m.out.usda", garment)
                           - _weights(tmp_path / f"{name}.out.usda", garment)).max() < 1e-6
+
+
+@pytest.mark.parametrize("empty", ["no points", "points blocked"])
+def test_an_empty_garment_is_skipped_and_the_rest_bound(tmp_path, capsys, empty):
+    """An emptied placeholder or LOD under the SkelRoot: nothing to bind, so it must not stop the build."""
+    path = tmp_path / "char.usda"
+    c = usdbuild.make_character(str(path), garments=("Shirt",))
+    P, counts, indices = usdbuild.garment_geometry(1)
+    mesh = usdbuild.add_mesh(c.stage, GARMENT, P[:0] if empty == "no points" else P, [], [])
+    if empty == "points blocked":
+        mesh.GetPointsAttr().Block()
+    c.stage.GetRootLayer().Save()
+    out = tmp_path / "out.usda"
+    assert main([str(path), "-o", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert f"<{GARMENT}>: has no points: nothing to bind" in err
+    assert f"skipped  <{GARMENT}>" in err and f"bound    <{c.garments[0]}>" in err
+    stage = assert_verified(out, [c.garments[0]], SKEL)
+    assert not stage.GetPrimAtPath(GARMENT).HasAPI(UsdSkel.BindingAPI)

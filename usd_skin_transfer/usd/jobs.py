@@ -157,6 +157,11 @@ def _inputs(stage, plan, garment, skeleton, surfaces, options, selection):
     found = _left_alone(prim, plan, garment, options["on_existing"])
     if isinstance(found, GarmentReport):
         return found
+    if not meshdata.has_points(prim):
+        # UsdSkel skins an empty mesh as it is; failing the character for it would stop a build.
+        log.warning("%s", prim_message(garment.path, "has no points: nothing to bind, left as it is"))
+        return GarmentReport(garment.path, "skipped", skeleton=plan.skeleton, points=0,
+                             reason="has no points: nothing to bind")
     settings, setting_sources = schema.resolve_settings(prim, options["base"], options["overrides"])
     source = _source(stage, plan, prim, skeleton, surfaces)
     arrays = meshdata.read_garment(stage, garment.path, skeleton)

@@ -163,6 +163,22 @@ def read_body(stage, plan, skeleton):
 # garment
 
 
+def has_points(prim):
+    """Whether a mesh has any point at its bind time (an emptied placeholder or LOD has none).
+
+    Parameters
+    ----------
+    prim : Usd.Prim
+
+    Returns
+    -------
+    bool
+    """
+    attr = UsdGeom.Mesh(prim).GetPointsAttr()
+    points = attr.Get(bind_time(attr)) if attr else None
+    return points is not None and len(points) > 0
+
+
 def read_garment(stage, garment_path, skeleton):
     """Read a garment into skeleton space.
 
