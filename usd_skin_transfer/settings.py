@@ -47,6 +47,9 @@ class Tolerances:
     tie: float = 1e-9
     #: |row sum − 1| allowed in a written binding.
     weight_sum: float = 1e-4
+    #: How far UsdSkel's bind-pose skinning of a written binding may move a garment point
+    #: (× the garment's diagonal, plus 10⁻⁶ in stage units) before the binding is refused.
+    bind_pose: float = 1e-4
     #: A piece with no match whose closest approach to the body exceeds this
     #: many D has nothing beneath it: it is bound rigidly (``detached``).
     detached_gap: float = 2.0

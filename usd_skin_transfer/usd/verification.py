@@ -22,8 +22,6 @@ log = logging.getLogger(__name__)
 
 #: UsdValidation keywords run on every garment.
 VALIDATION_KEYWORDS = ("UsdSkelValidators", "UsdGeomValidators", "UsdCoreValidators")
-#: Bind-pose reproduction tolerance, relative to the garment's bbox diagonal.
-BIND_POSE_TOLERANCE = 1e-4
 
 
 @dataclasses.dataclass(frozen=True)
@@ -126,7 +124,7 @@ def _bind_pose_finding(prim, query, skel_query):
     want = transform_points(points, xf_cache.GetLocalToWorldTransform(prim))
     diagonal = float(np.linalg.norm(want.max(axis=0) - want.min(axis=0))) or 1.0
     error = float(np.abs(got - want).max())
-    if error > BIND_POSE_TOLERANCE * diagonal + 1e-6:
+    if error > TOLERANCES.bind_pose * diagonal + 1e-6:
         return f"bind-pose skinning moves points by up to {error:.3g} (check geomBindTransform)"
     return None
 
