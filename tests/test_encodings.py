@@ -102,13 +102,16 @@ def bound_weights(path, overlay=None):
     """Bind the garment (in place, or into ``overlay``), verify it, and return its (n, J) weights."""
     report = transfer_stage(path, overlay)
     assert report.ok and [g.status for g in report.garments] == ["bound"], report.to_dict()
-    stage = assert_verified(overlay or path, [GARMENT], "/Char/Skel")
+    return composed_weights(assert_verified(overlay or path, [GARMENT], "/Char/Skel"))
+
+
+def composed_weights(stage):
+    """The garment's (n, J) weights as ``stage`` composes them."""
     binding = UsdSkel.BindingAPI(stage.GetPrimAtPath(GARMENT))
     indices, weights = binding.GetJointIndicesPrimvar(), binding.GetJointWeightsPrimvar()
     k = indices.GetElementSize()
-    rows = np.repeat(np.arange(len(indices.Get()) // k), k)
     dense = np.zeros((len(indices.Get()) // k, len(usdbuild.JOINTS)))
-    np.add.at(dense, (rows, np.asarray(indices.Get())), np.asarray(weights.Get()))
+    np.add.at(dense, (np.repeat(np.arange(len(dense)), k), np.asarray(indices.Get())), np.asarray(weights.Get()))
     return dense
 
 
@@ -226,3 +229,29 @@ def test_every_character_encoding_gives_the_plain_encodings_weights(tmp_path, pl
     # A package cannot be written into, so it gets an overlay (in place it is refused: test_failures).
     overlay = tmp_path / "out.usda" if name in ("binary", "usdz package") else None
     assert np.abs(bound_weights(path, overlay) - plain_weights).max() < WEIGHT_TOLERANCE
+
+
+def _has_binding(layer_path, spec_path):
+    return bool(Sdf.Layer.FindOrOpen(str(layer_path)).GetPropertyAtPath(f"{spec_path}.primvars:skel:jointWeights"))
+
+
+def test_a_stronger_layer_overriding_a_shared_assets_points_keeps_the_binding(tmp_path):
+    """A shot refitting a garment asset other shots share: the weights for its points go
+    in the shot, the asset keeps the weights for its own, and reruns change nothing."""
+    refitted = build(tmp_path, "reference")
+    plain = tmp_path / "plain_shot.usda"
+    Sdf.Layer.FindOrOpen(str(refitted)).Export(str(plain))
+    stage = Usd.Stage.Open(str(refitted))
+    points = stage.GetPrimAtPath(GARMENT).GetAttribute("points")
+    points.Set(Vt.Vec3fArray.FromNumpy((np.asarray(points.Get()) * (1.05, 1.0, 1.05)).astype(np.float32)))
+    stage.GetRootLayer().Save()
+    refitted_weights = bound_weights(refitted)
+    assert _has_binding(refitted, GARMENT) and not _has_binding(tmp_path / "piece.usda", "/Piece")
+    plain_weights = bound_weights(plain)
+    assert _has_binding(tmp_path / "piece.usda", "/Piece")
+    assert np.abs(refitted_weights - plain_weights).max() > 1e-3     # the refit moved the weights
+    for shot, weights in ((refitted, refitted_weights), (plain, plain_weights)):
+        report = transfer_stage(shot)
+        assert [g.freshness for g in report.garments] == ["up-to-date"], shot.name
+        np.testing.assert_array_equal(composed_weights(Usd.Stage.Open(str(shot))), weights)
+

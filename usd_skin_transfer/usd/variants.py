@@ -10,8 +10,10 @@ reads the composed stage's Pcp prim indices:
 * :func:`variant_chain` -- the variant arcs, outermost first, between the stage and the
   garment's *home*: the spec that defines it (the weakest ``def`` with a type name,
   the same spec in-place authoring writes to), or, when its points come from a
-  variant below that spec (a set of its own asset swapping its shape), that
-  variant (:func:`in_place_target` then writes there). The chain names the
+  variant below that spec (a set of its own asset swapping its shape) or from a
+  stronger layer above it (a shot overriding a shared asset's shape), that variant or
+  layer (:func:`in_place_target` then writes there, so the weights live with the
+  points they fit). The chain names the
   garment's selection and, with ``-o``, the variant path of the overlay's ``over``
   (:func:`overlay_target`).
 * :func:`contributing_sets` -- every variant set whose variants hold opinions on a garment
@@ -78,9 +80,13 @@ def _below(node, ancestor):
 
 
 def _home(prim):
-    """(prim index, home node, its layer, whether the points moved it below the definition).
+    """(prim index, home node, its layer, whether the points moved it off the definition).
 
-    The index is returned so the nodes stay alive while the caller uses them.
+    The home is where the points the weights fit are authored, when that is not the
+    defining spec: a variant below it (a set swapping the shape), or a stronger layer
+    above it (a shot or assembly overriding a shared asset's shape, which must keep
+    the weights that fit its own points). The index is returned so the nodes stay
+    alive while the caller uses them.
     """
     index = prim.GetPrimIndex()
     spec = _defining_spec(prim)
@@ -94,7 +100,7 @@ def _home(prim):
         time = bind_time(points)
         stack = points.GetPropertyStack(time)
         source = points.GetResolveInfo(time).GetNode()
-        if stack and source and source != node and _below(source, node):
+        if stack and source and source != node and (_below(source, node) or _below(node, source)):
             return index, source, stack[0].layer, True
     return index, node, spec.layer, False
 
@@ -121,7 +127,7 @@ def variant_chain(prim):
 
 
 def in_place_target(prim):
-    """Edit target into the variant holding ``prim``'s points when it lies below its definition.
+    """Edit target into the variant or layer holding ``prim``'s points when it is not its definition.
 
     Parameters
     ----------
