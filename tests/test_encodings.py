@@ -255,3 +255,15 @@ def test_a_stronger_layer_overriding_a_shared_assets_points_keeps_the_binding(tm
         assert [g.freshness for g in report.garments] == ["up-to-date"], shot.name
         np.testing.assert_array_equal(composed_weights(Usd.Stage.Open(str(shot))), weights)
 
+
+
+def test_a_stronger_sublayer_overriding_the_points_keeps_the_binding(tmp_path):
+    """The same within one layer stack: the garment's layer is a sublayer, the root layer refits it."""
+    path = build(tmp_path, "sublayer")
+    stage = Usd.Stage.Open(str(path))
+    points = stage.GetPrimAtPath(GARMENT).GetAttribute("points")
+    points.Set(Vt.Vec3fArray.FromNumpy((np.asarray(points.Get()) * (1.05, 1.0, 1.05)).astype(np.float32)))
+    stage.GetRootLayer().Save()
+    bound_weights(path)
+    assert _has_binding(path, GARMENT) and not _has_binding(tmp_path / "piece.usda", GARMENT)
+    assert [g.freshness for g in transfer_stage(path).garments] == ["up-to-date"]

@@ -84,9 +84,9 @@ def _home(prim):
 
     The home is where the points the weights fit are authored, when that is not the
     defining spec: a variant below it (a set swapping the shape), or a stronger layer
-    above it (a shot or assembly overriding a shared asset's shape, which must keep
-    the weights that fit its own points). The index is returned so the nodes stay
-    alive while the caller uses them.
+    above it or beside it in its layer stack (a shot or assembly overriding a shared
+    asset's shape, which must keep the weights that fit its own points). The index is
+    returned so the nodes stay alive while the caller uses them.
     """
     index = prim.GetPrimIndex()
     spec = _defining_spec(prim)
@@ -100,7 +100,8 @@ def _home(prim):
         time = bind_time(points)
         stack = points.GetPropertyStack(time)
         source = points.GetResolveInfo(time).GetNode()
-        if stack and source and source != node and (_below(source, node) or _below(node, source)):
+        related = source and (source == node or _below(source, node) or _below(node, source))
+        if stack and related and (source != node or stack[0].layer != spec.layer):
             return index, source, stack[0].layer, True
     return index, node, spec.layer, False
 
