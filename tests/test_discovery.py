@@ -194,6 +194,26 @@ def test_two_skeletons_inherited_skeleton_wins():
     assert [(p.skeleton, _garment_paths([p])) for p in plans] == [("/Char/Skel", ["/Char/Kid/Hat"])]
 
 
+def test_a_named_skeleton_without_a_body_is_overridden_with_a_warning(caplog):
+    stage = ub.make_character(garments=("Shirt",)).stage
+    ub.define_skeleton(stage, "/Char/Spare")
+    shirt = stage.GetPrimAtPath("/Char/Garments/Shirt")
+    UsdSkel.BindingAPI.Apply(shirt).CreateSkeletonRel().SetTargets([Sdf.Path("/Char/Spare")])
+    with caplog.at_level("WARNING"):
+        plans = discover(stage)
+    assert [(p.skeleton, _garment_paths([p])) for p in plans] == [("/Char/Skel", ["/Char/Garments/Shirt"])]
+    assert ("</Char/Garments/Shirt>: its skel:skeleton </Char/Spare> has no skinned body to take "
+            "weights from; bound to </Char/Skel> instead") in caplog.text
+
+
+def test_a_skeleton_named_by_the_skelroot_gives_no_warning(caplog):
+    stage = ub.make_character(garments=("Shirt",)).stage
+    UsdSkel.BindingAPI.Apply(stage.GetPrimAtPath("/Char")).CreateSkeletonRel().SetTargets([Sdf.Path("/Char/Skel")])
+    with caplog.at_level("WARNING"):
+        discover(stage)
+    assert "skel:skeleton" not in caplog.text
+
+
 def test_mesh_with_unusable_influences_is_not_a_garment():
     ch = ub.make_character(garments=("Shirt", "Coat"))
     n = len(ub.garment_geometry()[0])

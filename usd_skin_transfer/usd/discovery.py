@@ -5,7 +5,8 @@ meshes and garments; this module narrows that to the prims the user named and
 plans one :class:`CharacterPlan` per (SkelRoot, Skeleton).
 
 A garment's skeleton, when a SkelRoot holds bodies of several skeletons: the
-one its inherited ``skel:skeleton`` names, if that skeleton has bodies; else
+one its inherited ``skel:skeleton`` names, if that skeleton has bodies (a named one without
+bodies is overridden with a warning: weights come only from a skeleton's bodies); else
 the one whose body shares the deepest common ancestor with the garment, then
 the one fewest namespace steps away; remaining ties go to the first skeleton
 path in sorted order (logged).
@@ -145,16 +146,30 @@ def _closeness(garment, body):
 
 
 def _choose_skeleton(stage, garment, root):
-    """Skeleton for ``garment`` among the skeletons of ``root``'s bodies (see module doc)."""
+    """Skeleton for ``garment`` among the skeletons of ``root``'s bodies (see module doc).
+
+    A ``skel:skeleton`` the garment names or inherits that no body is bound to is
+    overridden, with a warning: weights can only come from a skeleton's bodies.
+    """
+    inherited = UsdSkel.BindingAPI(stage.GetPrimAtPath(garment)).GetInheritedSkeleton()
+    named = str(inherited.GetPath()) if inherited else None
+    choice = _skeleton_with_bodies(garment, root, named)
+    if named is not None and named != choice and named not in root.bodies:
+        logger.warning("%s", prim_message(garment, (
+            f"its skel:skeleton <{named}> has no skinned body to take weights from; "
+            f"bound to <{choice}> instead")))
+    return choice
+
+
+def _skeleton_with_bodies(garment, root, named):
     skeletons = sorted(root.bodies)
     if len(skeletons) == 1:
         return skeletons[0]
     bound = root.bound.get(garment)
     if bound in root.bodies:
         return bound
-    inherited = UsdSkel.BindingAPI(stage.GetPrimAtPath(garment)).GetInheritedSkeleton()
-    if inherited and str(inherited.GetPath()) in root.bodies:
-        return str(inherited.GetPath())
+    if named in root.bodies:
+        return named
     key = {s: min(_closeness(garment, b) for b in root.bodies[s]) for s in skeletons}
     choice = min(skeletons, key=lambda s: (key[s], s))
     logger.info("%s", prim_message(garment, f"several skeletons under <{root.path}>; chose <{choice}>"))
