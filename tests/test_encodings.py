@@ -93,7 +93,6 @@ def build(directory, placement, transform="none", left_handed=False, triangles=F
         outfit.SetVariantSelection("dressed")
         with outfit.GetVariantEditContext():
             _author_mesh(stage, GARMENT, *mesh_args)
-        outfit.SetVariantSelection("dressed")
     stage.GetRootLayer().Save()
     return path
 
