@@ -52,6 +52,26 @@ def bind_time(attr):
     return Usd.TimeCode.EarliestTime()
 
 
+def bind_points(prim):
+    """A point-based prim's points at its bind time.
+
+    Parameters
+    ----------
+    prim : Usd.Prim
+        A Mesh (any ``UsdGeom.PointBased``).
+
+    Returns
+    -------
+    time : Usd.TimeCode
+        :func:`bind_time` of its points.
+    points : Vt.Vec3fArray or None
+        None when no value is authored (or it is blocked).
+    """
+    attr = UsdGeom.PointBased(prim).GetPointsAttr()
+    time = bind_time(attr)
+    return time, attr.Get(time)
+
+
 def gf_matrix(gf):
     """A Gf matrix as a (4,4) float64 array (row vectors, as USD stores it)."""
     return np.array(gf, dtype=np.float64).reshape(4, 4)

@@ -19,7 +19,7 @@ from pxr import Usd, UsdGeom, UsdSkel
 
 from ..core import geometry
 from ..errors import BindingError, MeshError, prim_message
-from .bind_pose import bind_time, gf_matrix
+from .bind_pose import bind_points, gf_matrix
 from .body_weights import read_weights, stacked_weights
 
 logger = logging.getLogger(__name__)
@@ -70,9 +70,7 @@ def _read_mesh(prim):
     """Validated points (n,3) float64, triangles (m,3) int64 and the bind time."""
     path = str(prim.GetPath())
     mesh = UsdGeom.Mesh(prim)
-    points_attr = mesh.GetPointsAttr()
-    t = bind_time(points_attr)
-    points = points_attr.Get(t)
+    t, points = bind_points(prim)
     if points is None:
         raise MeshError(prim_message(path, "mesh has no points"))
     points = np.array(points, dtype=np.float64).reshape(-1, 3)
@@ -174,8 +172,7 @@ def has_points(prim):
     -------
     bool
     """
-    attr = UsdGeom.Mesh(prim).GetPointsAttr()
-    points = attr.Get(bind_time(attr)) if attr else None
+    points = bind_points(prim)[1]
     return points is not None and len(points) > 0
 
 

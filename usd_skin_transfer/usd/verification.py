@@ -16,7 +16,7 @@ from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt
 from ..core.geometry import transform_points
 from ..errors import prim_message
 from ..settings import TOLERANCES
-from .bind_pose import bind_time
+from .bind_pose import bind_points
 
 log = logging.getLogger(__name__)
 
@@ -57,13 +57,6 @@ class VerificationReport:
     def for_garment(self, path):
         """Messages about the garment at ``path``."""
         return [f.message for f in self.findings if f.path == path]
-
-
-def _bind_points(prim):
-    """(bind time, points) of a garment; see :func:`.bind_pose.bind_time`."""
-    attr = UsdGeom.PointBased(prim).GetPointsAttr()
-    time = bind_time(attr)
-    return time, attr.Get(time)
 
 
 def _skinning_queries(stage, paths):
@@ -111,7 +104,7 @@ def _influence_findings(path, query, skel_query, n_points):
 
 def _bind_pose_finding(prim, query, skel_query):
     """Skin at bind pose with UsdSkel and compare against the garment's world points."""
-    time, points = _bind_points(prim)
+    time, points = bind_points(prim)
     if points is None or len(points) == 0:
         return "has no points"
     identity = Vt.Matrix4dArray([Gf.Matrix4d(1)] * len(skel_query.GetJointOrder()))
@@ -188,7 +181,7 @@ def _garment_findings(stage, path, skeleton, entry):
     if bound_to != skeleton:
         return [Finding(path, "cache", prim_message(path, f"bound to <{bound_to}>, expected <{skeleton}>"))]
     prim = stage.GetPrimAtPath(path)
-    n_points = len(_bind_points(prim)[1] or [])
+    n_points = len(bind_points(prim)[1] or [])
     problems = [("influences", p) for p in _influence_findings(path, query, skel_query, n_points)]
     if not problems:
         pose = _bind_pose_finding(prim, query, skel_query)
