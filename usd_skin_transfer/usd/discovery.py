@@ -154,7 +154,7 @@ def _choose_skeleton(stage, garment, root):
     inherited = UsdSkel.BindingAPI(stage.GetPrimAtPath(garment)).GetInheritedSkeleton()
     named = str(inherited.GetPath()) if inherited else None
     choice = _skeleton_with_bodies(garment, root, named)
-    if named is not None and named != choice and named not in root.bodies:
+    if named is not None and named not in root.bodies:
         logger.warning("%s", prim_message(garment, (
             f"its skel:skeleton <{named}> has no skinned body to take weights from; "
             f"bound to <{choice}> instead")))
