@@ -114,6 +114,20 @@ def composed_weights(stage):
     return dense
 
 
+def _has_binding(layer_path, spec_path):
+    """Whether the layer file holds joint weights on that spec (read from disk, not a layer in memory)."""
+    on_disk = Sdf.Layer.OpenAsAnonymous(str(layer_path))
+    return bool(on_disk.GetPropertyAtPath(f"{spec_path}.primvars:skel:jointWeights"))
+
+
+def _refit_in_root_layer(path):
+    """Override the garment's points in the stage's root layer, 5 % wider (a shot's refit)."""
+    stage = Usd.Stage.Open(str(path))
+    points = stage.GetPrimAtPath(GARMENT).GetAttribute("points")
+    points.Set(Vt.Vec3fArray.FromNumpy((np.asarray(points.Get()) * (1.05, 1.0, 1.05)).astype(np.float32)))
+    stage.GetRootLayer().Save()
+
+
 @pytest.fixture(scope="module")
 def plain_weights(tmp_path_factory):
     return bound_weights(build(tmp_path_factory.mktemp("plain"), "root"))
@@ -150,11 +164,9 @@ def test_the_layers_the_garment_lives_in_are_its_own(tmp_path):
         directory.mkdir()
         path = build(directory, placement)
         bound_weights(path)
-        asset = Sdf.Layer.FindOrOpen(str(directory / "piece.usda"))
         spec_path = GARMENT if placement == "sublayer" else "/Piece"
-        assert asset.GetPropertyAtPath(f"{spec_path}.primvars:skel:jointWeights"), placement
-        root = Sdf.Layer.FindOrOpen(str(path))
-        assert not root.GetPropertyAtPath(f"{GARMENT}.primvars:skel:jointWeights"), placement
+        assert _has_binding(directory / "piece.usda", spec_path), placement
+        assert not _has_binding(path, GARMENT), placement
 
 
 def test_a_body_whose_points_are_only_a_time_sample_gives_the_same_weights(tmp_path, plain_weights):
@@ -230,20 +242,13 @@ def test_every_character_encoding_gives_the_plain_encodings_weights(tmp_path, pl
     assert np.abs(bound_weights(path, overlay) - plain_weights).max() < WEIGHT_TOLERANCE
 
 
-def _has_binding(layer_path, spec_path):
-    return bool(Sdf.Layer.FindOrOpen(str(layer_path)).GetPropertyAtPath(f"{spec_path}.primvars:skel:jointWeights"))
-
-
 def test_a_stronger_layer_overriding_a_shared_assets_points_keeps_the_binding(tmp_path):
     """A shot refitting a garment asset other shots share: the weights for its points go
     in the shot, the asset keeps the weights for its own, and reruns change nothing."""
     refitted = build(tmp_path, "reference")
     plain = tmp_path / "plain_shot.usda"
     Sdf.Layer.FindOrOpen(str(refitted)).Export(str(plain))
-    stage = Usd.Stage.Open(str(refitted))
-    points = stage.GetPrimAtPath(GARMENT).GetAttribute("points")
-    points.Set(Vt.Vec3fArray.FromNumpy((np.asarray(points.Get()) * (1.05, 1.0, 1.05)).astype(np.float32)))
-    stage.GetRootLayer().Save()
+    _refit_in_root_layer(refitted)
     refitted_weights = bound_weights(refitted)
     assert _has_binding(refitted, GARMENT) and not _has_binding(tmp_path / "piece.usda", "/Piece")
     plain_weights = bound_weights(plain)
@@ -255,14 +260,10 @@ def test_a_stronger_layer_overriding_a_shared_assets_points_keeps_the_binding(tm
         np.testing.assert_array_equal(composed_weights(Usd.Stage.Open(str(shot))), weights)
 
 
-
 def test_a_stronger_sublayer_overriding_the_points_keeps_the_binding(tmp_path):
     """The same within one layer stack: the garment's layer is a sublayer, the root layer refits it."""
     path = build(tmp_path, "sublayer")
-    stage = Usd.Stage.Open(str(path))
-    points = stage.GetPrimAtPath(GARMENT).GetAttribute("points")
-    points.Set(Vt.Vec3fArray.FromNumpy((np.asarray(points.Get()) * (1.05, 1.0, 1.05)).astype(np.float32)))
-    stage.GetRootLayer().Save()
+    _refit_in_root_layer(path)
     bound_weights(path)
     assert _has_binding(path, GARMENT) and not _has_binding(tmp_path / "piece.usda", GARMENT)
     assert [g.freshness for g in transfer_stage(path).garments] == ["up-to-date"]
