@@ -22,6 +22,7 @@ import scipy.sparse.csgraph as csgraph
 
 from ..settings import TOLERANCES
 from . import cholesky, cleanup, laplacian
+from .rows import dense_rows_as_csr
 
 log = logging.getLogger(__name__)
 
@@ -162,7 +163,7 @@ def inpaint(Q, known_weights, unknown, solver="auto", timings=None, prior=None, 
                 system, rhs, _ = _region_system(Q_u[positions], unknown_idx[positions], known_only, prior)
                 solve, rhs, active = _shifted(system, rhs, unknown_idx[positions], targets, solver)
             clock.lap("factorization")
-            blocks.append(_dense_rows_as_csr(solve(rhs[:, active]), active, n_joints))
+            blocks.append(dense_rows_as_csr(solve(rhs[:, active]), active, n_joints))
             placed.append(positions)
             clock.lap("solve")
     X = sp.csr_matrix((unknown_idx.size, n_joints))
@@ -201,20 +202,6 @@ def _shifted(system, rhs, rows, targets, solver):
     rhs.eliminate_zeros()
     active = np.flatnonzero(np.diff(rhs.indptr))
     return cholesky.factorize(system + pull, solver), rhs, active
-
-
-def _dense_rows_as_csr(X, columns, n_columns):
-    """(r,a) dense rows on ``columns`` as an (r,n_columns) csr matrix, exact zeros dropped.
-
-    Built straight from the row-major values: a solved block is nearly full, so
-    this skips the scan for non-zeros that a dense-to-sparse conversion makes.
-    """
-    r, a = X.shape
-    index = np.int32 if r * a < np.iinfo(np.int32).max else np.int64
-    M = sp.csr_matrix((np.ascontiguousarray(X).ravel(), np.tile(columns.astype(index), r),
-                       np.arange(0, r * a + 1, a, dtype=index)), shape=(r, n_columns))
-    M.eliminate_zeros()
-    return M
 
 
 def _region_system(Q_r, rows, known_only, prior):
