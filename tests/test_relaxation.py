@@ -6,8 +6,8 @@ import scipy.sparse as sp
 
 from meshes import flat_grid
 from usd_skin_transfer import TransferSettings, transfer_weights
-from usd_skin_transfer.core import laplacian
-from usd_skin_transfer.core.relaxation import relax, spring_stiffness
+from usd_skin_transfer.core import cholesky, laplacian
+from usd_skin_transfer.core.relaxation import Relaxation, relax, spring_stiffness
 from usd_skin_transfer.errors import SettingsError
 
 
@@ -21,22 +21,70 @@ def random_weights(n, J, seed=0):
     return W / W.sum(axis=1, keepdims=True)
 
 
+def screened_solve(L, W, region, springs):
+    """The relaxation solved densely: (−L + S) X = S W on the region, the other rows held."""
+    A = -L.toarray()
+    r, k = np.flatnonzero(region), np.flatnonzero(~region)
+    expected = W.copy()
+    expected[r] = np.linalg.solve(A[np.ix_(r, r)] + np.diag(springs[r]),
+                                  springs[r, None] * W[r] - A[np.ix_(r, k)] @ W[k])
+    return expected
+
+
 def test_relaxing_a_region_equals_the_dense_screened_solve():
     V, F = grid(9)
     L, _ = laplacian.laplacian_and_mass(V, F)
     W = random_weights(len(V), 3)
     region = np.hypot(V[:, 0], V[:, 1]) < 0.3
     springs = np.linspace(1.0, 50.0, len(V))
-    A = -L.toarray()
-    r, k = np.flatnonzero(region), np.flatnonzero(~region)
-    expected = W.copy()
-    expected[r] = np.linalg.solve(A[np.ix_(r, r)] + np.diag(springs[r]),
-                                  springs[r, None] * W[r] - A[np.ix_(r, k)] @ W[k])
+    expected = screened_solve(L, W, region, springs)
     got = relax(L, sp.csr_matrix(W), region, springs).toarray()
     assert np.allclose(got, expected, atol=1e-9)
     assert np.allclose(got.sum(axis=1), 1.0)             # L takes constants to zero
     assert got.min() >= 0.0 and got.max() <= 1.0          # right triangles: a maximum principle holds
     assert np.array_equal(got[~region], W[~region])
+
+
+def two_sheets():
+    """Two grids side by side as one mesh (two pieces), their Laplacian and random weights."""
+    V, F = grid(9)
+    V, F = np.vstack([V, V + [2.0, 0.0, 0.0]]), np.vstack([F, F + len(V)])
+    L, _ = laplacian.laplacian_and_mass(V, F)
+    W = random_weights(len(V), 4, seed=1)
+    W[:81, 3] = 0.0                                       # the first piece carries one joint fewer
+    return V, L, W / W.sum(axis=1, keepdims=True)
+
+
+@pytest.mark.parametrize("solver", ["auto", "scipy"])
+@pytest.mark.parametrize("threaded", [False, True])
+def test_the_relaxation_factored_ahead_gives_the_dense_screened_solve(monkeypatch, solver, threaded):
+    if threaded:  # the thread beside the inpainting, which only large garments get
+        monkeypatch.setattr(cholesky, "_PARALLEL_ROWS", 0)
+    V, L, W = two_sheets()
+    springs = np.linspace(1.0, 50.0, len(V))
+    for region in (np.ones(len(V), bool), np.hypot(V[:, 0] - 2.0, V[:, 1]) < 0.3):   # whole pieces, a patch
+        expected = screened_solve(L, W, region, springs)
+        got = Relaxation(L, region, springs, solver).apply(sp.csr_matrix(W)).toarray()
+        assert np.allclose(got, expected, atol=1e-9)
+        assert np.allclose(got, relax(L, sp.csr_matrix(W), region, springs, solver).toarray(), atol=1e-12)
+
+
+def test_a_system_a_float_cannot_factor_ahead_is_relaxed_as_before(monkeypatch):
+    V, L, W = two_sheets()
+    springs = np.linspace(1.0, 50.0, len(V))
+    factorize, calls = cholesky.factorize, []
+
+    def breaks_once(A, solver="auto"):
+        calls.append(A.shape)
+        if len(calls) == 1:
+            raise ArithmeticError("a pivot not positive")
+        return factorize(A, solver)
+
+    monkeypatch.setattr(cholesky, "factorize", breaks_once)
+    region = np.ones(len(V), bool)
+    got = Relaxation(L, region, springs).apply(sp.csr_matrix(W)).toarray()
+    assert len(calls) > 1                                 # factored again, the inpainting's way
+    assert np.allclose(got, screened_solve(L, W, region, springs), atol=1e-9)
 
 
 def test_weights_the_energy_cannot_lower_stay_as_they_are():

@@ -38,7 +38,7 @@ _SETTING_FLAGS = (
      help="blend factor of one smoothing sweep, 0..1")),
     ("--relax-reach", "relax_reach", dict(type=float, metavar="R",
      help="relax the whole garment after smoothing: blends narrower than R x D widen toward it "
-          "(default 0: off; 1 is measured in docs/quality.md, at about twice the time)")),
+          "(default 0: off; 1 is measured in docs/quality.md, at about 1.5x the time on a large garment)")),
     ("--relax-contact-reach", "relax_contact_reach", dict(type=float, metavar="R",
      help="the same reach for points in contact with the body")),
     ("--max-influences", "max_influences", dict(type=int, metavar="K",

@@ -91,7 +91,7 @@ class TransferSettings:
         ``relax_reach`` × D widen toward it (see :mod:`.core.relaxation`). This
         applies from D off the body. 0 (the default) skips the step; 1 is the
         value measured in docs/quality.md (less tearing on both halves, about
-        twice the time on a large garment).
+        1.5 × the time on a large garment).
     relax_contact_reach : float
         The same reach in contact (within ``contact_width`` × D), where the garment
         must keep following the body; in between, its inverse square is linear.

@@ -113,6 +113,9 @@ class _Inline:
     def __exit__(self, *exc):
         return False
 
+    def shutdown(self, wait=True):
+        pass
+
     def submit(self, fn, *args):
         future = futures.Future()
         try:
@@ -122,12 +125,23 @@ class _Inline:
         return future
 
 
-def factor_pool(solver, n_unknown):
-    """Two factorisation threads for large solves where CHOLMOD is called directly (it releases the GIL).
+def factor_pool(solver, n_unknown, workers=_FACTOR_THREADS):
+    """Factorisation threads for large solves where CHOLMOD is called directly (it releases the GIL).
 
     kvxopt's API shares one global CHOLMOD workspace and scipy's SuperLU holds
     the GIL, so those factor inline.
+
+    Parameters
+    ----------
+    solver : str
+    n_unknown : int
+        Rows to factor.
+    workers : int
+
+    Returns
+    -------
+    concurrent.futures.Executor-like, with ``submit`` and ``shutdown``
     """
     native = solver in ("auto", "cholmod") and cholmod.available()
     parallel = native and n_unknown >= _PARALLEL_ROWS
-    return futures.ThreadPoolExecutor(max_workers=_FACTOR_THREADS) if parallel else _Inline()
+    return futures.ThreadPoolExecutor(max_workers=workers) if parallel else _Inline()

@@ -15,15 +15,18 @@ r_i is ``relax_reach`` from D off the body and ``relax_contact_reach`` in contac
 its inverse square linear in between as the sweeps ramp in
 (:func:`.contact.smoothing_ramp`), so a garment on the body keeps following it. It is
 one more inpainting with a pull (:func:`.inpainting.inpaint`): one Cholesky
-factorisation per piece, of the 1-ring operator, solved for every joint the piece
-carries. On a large garment that costs half as much again as the rest of the
-transfer, or more (docs/quality.md), so it is off unless asked for (``relax_reach`` > 0).
+factorisation of the 1-ring operator, solved for every joint the garment carries.
+Its matrix does not depend on the weights, so :class:`Relaxation` factors it as soon
+as the garment's Laplacian is known, on a thread of its own beside the inpainting
+and the sweeps where CHOLMOD releases the GIL; only the solve waits for the swept
+weights.
 """
 
 import numpy as np
+import scipy.sparse as sp
 
-from . import contact, inpainting
-from .rows import set_rows
+from . import cholesky, contact, inpainting
+from .rows import dense_rows_as_csr, set_rows
 
 
 def spring_stiffness(mass, sq_dist, D, reach, contact_reach, width):
@@ -80,4 +83,63 @@ def relax(L, W, region, springs, solver="auto", timings=None):
     return set_rows(W, rows, X)
 
 
-__all__ = ["relax", "spring_stiffness"]
+class Relaxation:
+    """The relaxation's system over ``region``, factored from the moment it is built.
+
+    Parameters
+    ----------
+    L : (n,n) csr matrix
+        Cotangent Laplacian, negative semi-definite.
+    region : (n,) bool array
+    springs : (n,) float array
+        Positive on the region (:func:`spring_stiffness`).
+    solver : str
+    """
+
+    def __init__(self, L, region, springs, solver="auto"):
+        self.L, self.region, self.springs, self.solver = L, region, springs, solver
+        self.rows = np.flatnonzero(region)
+        self._pool = cholesky.factor_pool(solver, self.rows.size, workers=1)
+        self._factor = self._pool.submit(self._factorize)
+
+    def _factorize(self):
+        system = (-self.L)[self.rows][:, self.rows] + sp.diags(self.springs[self.rows])
+        try:
+            return cholesky.factorize(system, self.solver)
+        except ArithmeticError:  # :func:`relax` factors it again with the inpainting's spring
+            return None
+
+    def apply(self, W, timings=None):
+        """The weights of the region relaxed, as :func:`relax` gives them.
+
+        Parameters
+        ----------
+        W : (n,J) csr matrix
+            Weights after the sweeps (not modified).
+        timings : dict, optional
+            As for :func:`.inpainting.inpaint`, when the system needs factoring again.
+
+        Returns
+        -------
+        (n,J) csr matrix
+        """
+        try:
+            solve = self._factor.result()
+        finally:
+            self._pool.shutdown(wait=False)
+        if self.rows.size == 0:
+            return W
+        if solve is None:
+            return relax(self.L, W, self.region, self.springs, self.solver, timings)
+        W = sp.csr_matrix(W)
+        rhs = sp.diags(self.springs[self.rows]) @ W[self.rows]  # each row's spring toward its own weights
+        outside = np.flatnonzero(~self.region)
+        if outside.size:  # and the pull of the rows held outside (L is symmetric: their rows are cheaper to cut)
+            rhs = rhs + self.L[outside][:, self.rows].T @ W[outside]
+        rhs = sp.csc_matrix(rhs)
+        rhs.eliminate_zeros()
+        active = np.flatnonzero(np.diff(rhs.indptr))
+        return set_rows(W, self.rows, dense_rows_as_csr(solve(rhs[:, active]), active, W.shape[1]))
+
+
+__all__ = ["Relaxation", "relax", "spring_stiffness"]

@@ -93,6 +93,7 @@ def transfer_weights(V_body, F_body, W_body, V_garment, F_garment, settings=None
     state = Solve(body, V[welded], cleanup.solve_faces(F, rep), settings, D, mask)
     if own_body:  # nothing reads it after the match; its search tree would sit under the smoothing's peak
         body = None
+    relaxing = _relaxation(state)
     islands.anchor_unmatched_pieces(state)
     _unreferenced_weights(state)
     announce_stage("smoothing")
@@ -106,7 +107,7 @@ def transfer_weights(V_body, F_body, W_body, V_garment, F_garment, settings=None
     W = smoothing.smooth(state.W, state.F, region, settings.smooth_steps, state.smoothing_strength(),
                          adjacency_matrix=A)
     state.timings["smoothing"] = time.perf_counter() - t0
-    W = _relaxed(state, W)
+    W = _relaxed(state, W, relaxing)
     announce_stage("influences")
     t0 = time.perf_counter()
     W = _limited_with_backs(state, W, K, settings.prune)
@@ -116,18 +117,25 @@ def transfer_weights(V_body, F_body, W_body, V_garment, F_garment, settings=None
     return _result(state, W[rep], rep, region, K, D)
 
 
-def _relaxed(state, W):
-    """Every weighted point relaxed under the Dirichlet energy (:mod:`.relaxation`)."""
+def _relaxation(state):
+    """Every weighted point's relaxation (:mod:`.relaxation`), its factorisation started; None when off."""
     settings = state.settings
     weighted = state.labels >= 0
     if settings.relax_reach <= 0 or not weighted.any():
-        return W
-    announce_stage("relaxation")
-    t0 = time.perf_counter()
+        return None
     Q = state.inpainting_operator()
     springs = relaxation.spring_stiffness(Q.mass, state.m["sq_dist"], state.D, settings.relax_reach,
                                           settings.relax_contact_reach, settings.contact_width)
-    W = relaxation.relax(Q.L, W, weighted, springs, settings.solver, {})
+    return relaxation.Relaxation(Q.L, weighted, springs, settings.solver)
+
+
+def _relaxed(state, W, relaxing):
+    """The swept weights relaxed under the Dirichlet energy, or as they are when off."""
+    if relaxing is None:
+        return W
+    announce_stage("relaxation")
+    t0 = time.perf_counter()
+    W = relaxing.apply(W, {})
     state.timings["relaxation"] = time.perf_counter() - t0
     return W
 
