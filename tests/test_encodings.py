@@ -267,3 +267,39 @@ def test_a_stronger_sublayer_overriding_the_points_keeps_the_binding(tmp_path):
     bound_weights(path)
     assert _has_binding(path, GARMENT) and not _has_binding(tmp_path / "piece.usda", GARMENT)
     assert [g.freshness for g in transfer_stage(path).garments] == ["up-to-date"]
+
+
+def test_points_from_a_value_clip_give_the_same_weights(tmp_path, plain_weights):
+    """An exported cache can arrive as value clips: the points resolve from a clip layer,
+    and the binding goes in the layer holding the clip metadata, as for any opinion there."""
+    path = build(tmp_path, "root")
+    clip = usdbuild.new_stage(str(tmp_path / "clip.usda"))
+    mesh = clip.OverridePrim(GARMENT)
+    stage = Usd.Stage.Open(str(path))
+    points = stage.GetPrimAtPath(GARMENT).GetAttribute("points")
+    for time in (0.0, 2.0):
+        mesh.CreateAttribute("points", Sdf.ValueTypeNames.Point3fArray).Set(points.Get(), time)
+    clip.GetRootLayer().Save()
+    points.Clear()
+    clips = Usd.ClipsAPI(stage.GetPrimAtPath(GARMENT))
+    clips.SetClipAssetPaths([Sdf.AssetPath("./clip.usda")])
+    clips.SetClipPrimPath(GARMENT)
+    clips.SetClipActive([(0.0, 0)])
+    clips.SetClipTimes([(0.0, 0.0), (2.0, 2.0)])
+    stage.GetRootLayer().Save()
+    assert points.GetResolveInfo().GetSource() == Usd.ResolveInfoSourceValueClips
+    assert np.abs(bound_weights(path) - plain_weights).max() < WEIGHT_TOLERANCE
+    assert _has_binding(path, GARMENT) and not _has_binding(tmp_path / "clip.usda", GARMENT)
+
+
+def test_a_sublayer_offset_in_time_gives_the_same_weights(tmp_path, plain_weights):
+    """A sublayer placed at an offset and a scale in time: its points' one sample lands at
+    another stage time, and that is the time they are read at."""
+    path = build(tmp_path, "sublayer", sampled=True)
+    root = Sdf.Layer.FindOrOpen(str(path))
+    root.subLayerOffsets[0] = Sdf.LayerOffset(10.0, 2.0)
+    root.Save()
+    stage = Usd.Stage.Open(str(path))
+    assert stage.GetPrimAtPath(GARMENT).GetAttribute("points").GetTimeSamples() == [12.0]
+    assert np.abs(bound_weights(path) - plain_weights).max() < WEIGHT_TOLERANCE
+    assert _has_binding(tmp_path / "piece.usda", GARMENT)
