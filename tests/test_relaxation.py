@@ -48,10 +48,11 @@ def test_relaxing_a_region_equals_the_dense_screened_solve():
 def two_sheets():
     """Two grids side by side as one mesh (two pieces), their Laplacian and random weights."""
     V, F = grid(9)
-    V, F = np.vstack([V, V + [2.0, 0.0, 0.0]]), np.vstack([F, F + len(V)])
+    first = len(V)
+    V, F = np.vstack([V, V + [2.0, 0.0, 0.0]]), np.vstack([F, F + first])
     L, _ = laplacian.laplacian_and_mass(V, F)
     W = random_weights(len(V), 4, seed=1)
-    W[:81, 3] = 0.0                                       # the first piece carries one joint fewer
+    W[:first, 3] = 0.0                                    # the first piece carries one joint fewer
     return V, L, W / W.sum(axis=1, keepdims=True)
 
 
