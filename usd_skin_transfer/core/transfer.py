@@ -135,7 +135,7 @@ def _relaxed(state, W, relaxing):
         return W
     announce_stage("relaxation")
     t0 = time.perf_counter()
-    W = relaxing.apply(W, {})
+    W = relaxing.apply(W)
     state.timings["relaxation"] = time.perf_counter() - t0
     return W
 
