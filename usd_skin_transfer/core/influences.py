@@ -96,7 +96,7 @@ def limit_influences(W, max_influences, mode="smooth"):
     W : (n,J) scipy.sparse.csr_matrix
         Non-negative, ≤ K non-zeros per row, rows sum to 1 (or 0 if all-zero).
     """
-    W = sp.csr_matrix(W, dtype=np.float64)  # _limit works on its own copy
+    W = sp.csr_matrix(W, dtype=np.float64)  # _limit leaves it as it is
     pruned = _limit(W, max_influences, mode)
     if mode == "smooth":
         pruned = _refill_emptied(pruned, W, max_influences)
@@ -119,14 +119,16 @@ def _refill_emptied(pruned, W, max_influences):
 
 
 def _limit(W, max_influences, mode):
-    """The cut itself, on a copy of csr ``W``."""
+    """The cut itself; csr ``W`` is not modified."""
     smooth = mode == "smooth"
-    W = W.copy()
     if jit.worth_it(W.nnz, "entries"):
-        W.sum_duplicates()
+        if not W.has_canonical_format:  # the loop only reads: a canonical W needs no copy (a relaxed 1M: 550 MB)
+            W = W.copy()
+            W.sum_duplicates()
         arrays = jit.compiled(influence_loops.limit_rows)(
             W.indptr, W.indices, W.data, int(max_influences), smooth, float(TOLERANCES.weight_floor))
         return sp.csr_matrix(arrays[::-1], shape=W.shape)
+    W = W.copy()
     W.data[W.data < 0] = 0.0
     W.eliminate_zeros()
     W = normalize_rows(W)

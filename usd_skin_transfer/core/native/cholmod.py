@@ -185,7 +185,8 @@ class Factor:
 
     def solve(self, B):
         """X with A X = B for B an (r,k) array or sparse matrix; (r,k) float64 array."""
-        B = B.toarray() if sp.issparse(B) else B
+        # CHOLMOD reads columns: a sparse B goes straight to column order, without a row-order copy first.
+        B = B.toarray(order="F") if sp.issparse(B) else B
         B = np.asfortranarray(B, dtype=np.float64)
         if B.ndim != 2 or B.shape[0] != self.n:
             raise ValueError(f"right-hand side of shape {B.shape} for a {self.n}-row factor")
