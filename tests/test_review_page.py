@@ -15,7 +15,7 @@ pytestmark = pytest.mark.skipif(find_chromium() is None, reason="Chromium is not
                                 "(CI installs Debian's chromium package)")
 
 #: Column of the page's table, by header.
-TIME_COLUMN, STATUS_COLUMN = 5, 2
+TIME_COLUMN, STATUS_COLUMN, MATCHED_COLUMN = 5, 2, 3
 
 _COLUMN = "Array.from(document.querySelectorAll('#rows tbody tr')).filter(r => !r.hidden)" \
           ".map(r => r.cells[{}].textContent)"
@@ -44,6 +44,7 @@ def test_review_page_loads_sorts_filters_and_shows_every_picture(tmp_path, monke
         assert all(complete and width > 0 for _, complete, width in images), images
         assert all(not src.startswith(("/", "file:")) for src, _, _ in images)
         assert len(browser.evaluate(_COLUMN.format(0))) == 6
+        assert all(text.isdigit() for text in browser.evaluate(_COLUMN.format(MATCHED_COLUMN))[:4])
         assert browser.evaluate("Array.from(document.querySelectorAll('th')).map(h => h.textContent)") \
             == ["stage", "garment", "status", "matched", "inpainted", "time (s)",
                 "tearingours / closest / plain / anchored", "stretchours / closest / plain / anchored",
@@ -74,5 +75,8 @@ def test_review_page_loads_sorts_filters_and_shows_every_picture(tmp_path, monke
         browser.open(page.as_uri())
         assert browser.problems() == []
         assert browser.evaluate(_COLUMN.format(STATUS_COLUMN)) == ["up-to-date"] * 4 + ["failed"] * 2
+        # Nothing was computed for the up-to-date garments: their counts are blank, not 0.
+        for column in (MATCHED_COLUMN, MATCHED_COLUMN + 1):
+            assert browser.evaluate(_COLUMN.format(column))[:4] == [""] * 4
         images = browser.evaluate(_IMAGES)
         assert len(images) == 4 and all(complete and width > 0 for _, complete, width in images)

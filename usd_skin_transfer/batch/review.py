@@ -126,10 +126,12 @@ def _rows(batch, page_dir, with_quality):
             status = "up-to-date" if garment.get("freshness") == "up-to-date" else garment["status"]
             reason = garment.get("reason") or (stage.error if failed else "")
             seconds = (garment.get("timings") or {}).get("total")
+            # A garment this run did not compute (up to date, skipped) has no counts to show: blank, not 0.
+            counted = seconds is not None
             cells = [_titled(stage.relative or stage.stage, stage.stage), _cell(garment["path"]),
                      _cell(status, css="status"),
-                     _cell(garment.get("matched", ""), css="num"),
-                     _cell(garment.get("inpainted", ""), css="num"),
+                     _cell(garment.get("matched", "") if counted else "", css="num"),
+                     _cell(garment.get("inpainted", "") if counted else "", css="num"),
                      _cell(_number(seconds), sort=_number(seconds), css="num")]
             if with_quality:
                 cells += _quality_cells(garment.get("quality"))
