@@ -167,6 +167,27 @@ def _scaled_copy(src, dst, factor):
     copy.Save()
 
 
+def _moved_copy(src, dst, offset):
+    """The same character modelled far from the origin: points and joints moved by ``offset``."""
+    layer = Sdf.Layer.FindOrOpen(str(src))
+    copy = Sdf.Layer.CreateNew(str(dst))
+    copy.TransferContent(layer)
+    stage = Usd.Stage.Open(copy)
+    for prim in stage.Traverse():
+        if prim.IsA(UsdGeom.Mesh):
+            attr = UsdGeom.Mesh(prim).GetPointsAttr()
+            attr.Set(Vt.Vec3fArray.FromNumpy(np.asarray(attr.Get(), np.float32) + offset))
+        if prim.IsA(UsdSkel.Skeleton):
+            skel = UsdSkel.Skeleton(prim)
+            roots = np.array(["/" not in str(j) for j in skel.GetJointsAttr().Get()])
+            for attr, moved in ((skel.GetBindTransformsAttr(), slice(None)),
+                                (skel.GetRestTransformsAttr(), roots)):
+                M = np.asarray(attr.Get(), np.float64).copy()
+                M[moved, 3, :3] += offset
+                attr.Set(Vt.Matrix4dArray.FromNumpy(M))
+    copy.Save()
+
+
 def _weights(out, garment):
     stage = Usd.Stage.Open(str(out))
     return np.asarray(UsdSkel.BindingAPI(stage.GetPrimAtPath(garment)).GetJointWeightsPrimvar().Get())
@@ -191,6 +212,26 @@ def test_centimetres_and_metres_give_the_same_weights(tmp_path):
         for garment in (c.garments[0], GARMENT):
             assert np.abs(_weights(tmp_path / "m.out.usda", garment)
                           - _weights(tmp_path / f"{name}.out.usda", garment)).max() < 1e-6
+
+
+@pytest.mark.parametrize("offset", [1e3, 1e4])
+def test_a_character_far_from_the_origin_binds_and_verifies(tmp_path, offset):
+    """UsdSkel skins in single precision: 10⁴ units out, its rounding is a millimetre,
+    which the bind-pose check must not take for a wrong geomBindTransform."""
+    path = tmp_path / "here.usda"
+    c = usdbuild.make_character(str(path), garments=("Shirt",))
+    P, counts, indices = flared_collar()
+    usdbuild.add_garment(c.stage, GARMENT, P, counts, indices, skeleton=SKEL)
+    c.stage.GetRootLayer().Save()
+    _moved_copy(path, tmp_path / "far.usda", np.array([offset, 0.3 * offset, -0.7 * offset]))
+    transfer_stage(path, tmp_path / "here.out.usda")
+    report = transfer_stage(tmp_path / "far.usda", tmp_path / "far.out.usda")
+    assert [g.status for g in report.garments] == ["bound", "bound"]
+    assert_verified(tmp_path / "far.out.usda", (c.garments[0], GARMENT), SKEL)
+    for garment in (c.garments[0], GARMENT):
+        # The points themselves are rounded to float32 out there, so only nearly the same.
+        assert np.abs(_weights(tmp_path / "here.out.usda", garment)
+                      - _weights(tmp_path / "far.out.usda", garment)).max() < 0.05
 
 
 @pytest.mark.parametrize("empty", ["no points", "points blocked"])

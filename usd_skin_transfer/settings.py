@@ -50,6 +50,10 @@ class Tolerances:
     #: How far UsdSkel's bind-pose skinning of a written binding may move a garment point
     #: (× the garment's diagonal, plus 10⁻⁶ in stage units) before the binding is refused.
     bind_pose: float = 1e-4
+    #: On top of that, this much of the largest skinned coordinate (8 float32 ulps):
+    #: UsdSkel skins in single precision, so a character far from its skeleton's
+    #: origin comes back rounded by more than 10⁻⁴ of a small garment.
+    skinning_rounding: float = 2.0**-20
     #: A piece with no match whose closest approach to the body exceeds this
     #: many D has nothing beneath it: it is bound rigidly (``detached``).
     detached_gap: float = 2.0

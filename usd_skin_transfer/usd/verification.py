@@ -112,14 +112,26 @@ def _bind_pose_finding(prim, query, skel_query):
     if not query.ComputeSkinnedPoints(identity, skinned, time):
         return "UsdSkel could not skin it (ComputeSkinnedPoints failed)"
     xf_cache = UsdGeom.XformCache(time)
-    skel_prim = skel_query.GetSkeleton().GetPrim()
-    got = transform_points(skinned, xf_cache.GetLocalToWorldTransform(skel_prim))
+    skel_to_world = xf_cache.GetLocalToWorldTransform(skel_query.GetSkeleton().GetPrim())
+    got = transform_points(skinned, skel_to_world)
     want = transform_points(points, xf_cache.GetLocalToWorldTransform(prim))
     diagonal = float(np.linalg.norm(want.max(axis=0) - want.min(axis=0))) or 1.0
     error = float(np.abs(got - want).max())
-    if error > TOLERANCES.bind_pose * diagonal + 1e-6:
+    allowed = TOLERANCES.bind_pose * diagonal + 1e-6 + _rounding(skinned, skel_to_world)
+    if error > allowed:
         return f"bind-pose skinning moves points by up to {error:.3g} (check geomBindTransform)"
     return None
+
+
+def _rounding(skinned, skel_to_world):
+    """How far single-precision skinning can round a point, in world units.
+
+    UsdSkel skins ``float`` points, so a point far from the skeleton's origin comes
+    back a few of its own ulps off; a wrong geomBindTransform moves it by far more.
+    """
+    largest = float(np.abs(np.asarray(skinned, np.float64)).max())
+    linear = np.array(skel_to_world, np.float64)[:3, :3]
+    return TOLERANCES.skinning_rounding * largest * float(np.linalg.norm(linear, 2))
 
 
 def load_validators():
