@@ -234,6 +234,20 @@ def test_a_character_far_from_the_origin_binds_and_verifies(tmp_path, offset):
                       - _weights(tmp_path / "far.out.usda", garment)).max() < 0.05
 
 
+def test_a_garment_left_far_from_its_body_is_bound_and_verifies(tmp_path):
+    """A prop parked 10⁵ units away under the SkelRoot: detached, every point the same row."""
+    path = tmp_path / "char.usda"
+    c = usdbuild.make_character(str(path), garments=())
+    P, counts, indices = usdbuild.garment_geometry()
+    usdbuild.add_garment(c.stage, GARMENT, P + [1e5, 0, 0], counts, indices, skeleton=SKEL)
+    c.stage.GetRootLayer().Save()
+    report = transfer_stage(path, tmp_path / "out.usda")
+    assert [(g.status, g.matched) for g in report.garments] == [("bound", 0)]
+    assert_verified(tmp_path / "out.usda", (GARMENT,), SKEL)
+    weights = _weights(tmp_path / "out.usda", GARMENT).reshape(len(P), -1)
+    assert np.all(weights == weights[0])
+
+
 @pytest.mark.parametrize("empty", ["no points", "points blocked"])
 def test_an_empty_garment_is_skipped_and_the_rest_bound(tmp_path, capsys, empty):
     """An emptied placeholder or LOD under the SkelRoot: nothing to bind, so it must not stop the build."""
