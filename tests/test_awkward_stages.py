@@ -147,8 +147,10 @@ def test_messy_garments_on_a_stage_get_a_verified_binding(tmp_path_factory, seed
     assert_verified(out, (GARMENT,), SKEL)
 
 
-def _scaled_copy(src, dst, factor):
-    """The same character authored in other units: points and joint translations × factor."""
+def _transformed_copy(src, dst, scale=1.0, offset=(0.0, 0.0, 0.0)):
+    """The same character authored in other units (× ``scale``) and far from the origin
+    (+ ``offset``): points, bind transforms and the root joints' rest transforms."""
+    offset = np.asarray(offset, np.float64)
     layer = Sdf.Layer.FindOrOpen(str(src))
     copy = Sdf.Layer.CreateNew(str(dst))
     copy.TransferContent(layer)
@@ -156,35 +158,18 @@ def _scaled_copy(src, dst, factor):
     for prim in stage.Traverse():
         if prim.IsA(UsdGeom.Mesh):
             attr = UsdGeom.Mesh(prim).GetPointsAttr()
-            attr.Set(Vt.Vec3fArray.FromNumpy(np.asarray(attr.Get(), np.float32) * factor))
-        if prim.IsA(UsdSkel.Skeleton):
-            skel = UsdSkel.Skeleton(prim)
-            for attr in (skel.GetBindTransformsAttr(), skel.GetRestTransformsAttr()):
-                M = np.asarray(attr.Get(), np.float64).copy()
-                M[:, 3, :3] *= factor
-                attr.Set(Vt.Matrix4dArray.FromNumpy(M))
-    UsdGeom.SetStageMetersPerUnit(stage, UsdGeom.GetStageMetersPerUnit(stage) / factor)
-    copy.Save()
-
-
-def _moved_copy(src, dst, offset):
-    """The same character modelled far from the origin: points and joints moved by ``offset``."""
-    layer = Sdf.Layer.FindOrOpen(str(src))
-    copy = Sdf.Layer.CreateNew(str(dst))
-    copy.TransferContent(layer)
-    stage = Usd.Stage.Open(copy)
-    for prim in stage.Traverse():
-        if prim.IsA(UsdGeom.Mesh):
-            attr = UsdGeom.Mesh(prim).GetPointsAttr()
-            attr.Set(Vt.Vec3fArray.FromNumpy(np.asarray(attr.Get(), np.float32) + offset))
+            moved = np.asarray(attr.Get(), np.float64) * scale + offset
+            attr.Set(Vt.Vec3fArray.FromNumpy(moved.astype(np.float32)))
         if prim.IsA(UsdSkel.Skeleton):
             skel = UsdSkel.Skeleton(prim)
             roots = np.array(["/" not in str(j) for j in skel.GetJointsAttr().Get()])
             for attr, moved in ((skel.GetBindTransformsAttr(), slice(None)),
                                 (skel.GetRestTransformsAttr(), roots)):
                 M = np.asarray(attr.Get(), np.float64).copy()
+                M[:, 3, :3] *= scale
                 M[moved, 3, :3] += offset
                 attr.Set(Vt.Matrix4dArray.FromNumpy(M))
+    UsdGeom.SetStageMetersPerUnit(stage, UsdGeom.GetStageMetersPerUnit(stage) / scale)
     copy.Save()
 
 
@@ -199,7 +184,7 @@ def test_centimetres_and_metres_give_the_same_weights(tmp_path):
     P, counts, indices = flared_collar()
     usdbuild.add_garment(c.stage, GARMENT, P, counts, indices, skeleton=SKEL)
     c.stage.GetRootLayer().Save()
-    _scaled_copy(path, tmp_path / "cm.usda", 100.0)
+    _transformed_copy(path, tmp_path / "cm.usda", scale=100.0)
     unset = Sdf.Layer.FindOrOpen(str(tmp_path / "cm.usda"))
     unset.Export(str(tmp_path / "cm_unset.usda"))
     bare = Sdf.Layer.FindOrOpen(str(tmp_path / "cm_unset.usda"))
@@ -223,7 +208,7 @@ def test_a_character_far_from_the_origin_binds_and_verifies(tmp_path, offset):
     P, counts, indices = flared_collar()
     usdbuild.add_garment(c.stage, GARMENT, P, counts, indices, skeleton=SKEL)
     c.stage.GetRootLayer().Save()
-    _moved_copy(path, tmp_path / "far.usda", np.array([offset, 0.3 * offset, -0.7 * offset]))
+    _transformed_copy(path, tmp_path / "far.usda", offset=(offset, 0.3 * offset, -0.7 * offset))
     transfer_stage(path, tmp_path / "here.out.usda")
     report = transfer_stage(tmp_path / "far.usda", tmp_path / "far.out.usda")
     assert [g.status for g in report.garments] == ["bound", "bound"]
