@@ -78,6 +78,19 @@ def _usdz_garment_stage(directory):
     return path, c
 
 
+@pytest.mark.parametrize("name", ["shot", "pants", "body", "shirt"])
+def test_an_output_naming_a_layer_the_stage_reads_is_refused(tmp_path, capsys, name):
+    """``-o`` onto the input itself, a sublayer or a referenced asset would overwrite an input."""
+    case = usdbuild.write_layer_composition(tmp_path)
+    target = case.files[name]
+    before = snapshot(tmp_path)
+    with pytest.raises(SaveError, match="choose another output"):
+        transfer_stage(case.root_layer, target)
+    code, line = _error_line(capsys, [case.root_layer, "-o", target])
+    assert code == 1 and line.startswith(f"usdskintransfer: error: {target}: ")
+    assert snapshot(tmp_path) == before
+
+
 @MODES
 def test_read_only_filesystem(tmp_path, capsys, monkeypatch, overlay):
     src = tmp_path / "char.usda"

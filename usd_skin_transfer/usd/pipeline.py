@@ -30,7 +30,7 @@ from .. import __version__
 from ..errors import AuthoringError, SkinTransferError, prim_message
 from ..quality.report import StageReport
 from ..settings import DEFAULT_SETTINGS
-from . import authoring, resume, saving, verification
+from . import authoring, resume, save_checks, saving, verification
 from .combinations import MAX_COMBINATIONS, combinations
 from .overlay import create_overlay
 from .runs import compute_runs, labelled
@@ -98,7 +98,7 @@ def transfer_stage(stage, output=None, *, settings=None, garments=None, bodies=N
     result = StageReport(stage_path, output, "overlay" if output else "in-place", dry_run,
                          version=__version__)
     if output:
-        saving.check_output(stage_path, output)
+        save_checks.check_output(stage_path, output)
     usd_stage, overlay, carried = _open(stage_path, output)
     options = {"base": settings or DEFAULT_SETTINGS, "overrides": dict(cli_overrides or {}),
                "on_existing": on_existing, "quality": quality, "report_dir": report_dir,
@@ -161,7 +161,7 @@ def pending(stage, output=None, *, settings=None, garments=None, bodies=None, on
     usd_stage = None
     try:
         if output:
-            saving.check_output(stage_path, output)
+            save_checks.check_output(stage_path, output)
         usd_stage, overlay, carried = _open(stage_path, output)
         selections = combinations(usd_stage, variants, max_combinations)
         compute_runs(usd_stage, selections, result, options, garments=garments, bodies=bodies)
@@ -184,7 +184,9 @@ def _open(stage_path, output):
         return Usd.Stage.Open(layer, Usd.Stage.LoadAll), None, None
     overlay = create_overlay(stage_path, output)
     carried = resume.carry_over(overlay, output)
-    return Usd.Stage.Open(overlay, Usd.Stage.LoadAll), overlay, carried
+    stage = Usd.Stage.Open(overlay, Usd.Stage.LoadAll)
+    save_checks.check_output_apart(output, stage.GetUsedLayers())
+    return stage, overlay, carried
 
 
 # --------------------------------------------------------------------------- write
@@ -203,7 +205,8 @@ def _write(stage, runs, overlay, output):
             apply_selection(stage, run.selection)
             _verify(stage, run, jobs)
         apply_selection(stage, {})
-        if overlay is not None:
+        if overlay is not None:  # a variant may compose a layer the first look did not see
+            save_checks.check_output_apart(output, [layer for run in runs for layer in run.layers])
             return saving.save_overlay(overlay, output)
         dirty = [layer for layer in _dirty_layers(stage, runs) if layer not in before]
         return saving.save_layers(dirty, _owners(dirty, layers_by_garment))

@@ -19,14 +19,12 @@ import stat
 import tempfile
 import threading
 
-from pxr import Ar, Sdf, Tf
+from pxr import Sdf, Tf
 
 from ..errors import InputError, SaveError, prim_message
+from .save_checks import file_behind, layer_problem
 
 log = logging.getLogger(__name__)
-
-#: Extensions an output layer may have.
-OUTPUT_EXTENSIONS = (".usda", ".usdc", ".usd")
 
 #: Held while a thread enters or leaves a save section, and by whoever checks for one.
 SAVE_SECTION_LOCK = threading.Lock()
@@ -85,70 +83,6 @@ def open_layer(path):
     return layer
 
 
-# --------------------------------------------------------------------------- checks
-
-
-def _dir_problem(directory):
-    """Why files cannot be created in ``directory``, or None."""
-    if not os.path.isdir(directory):
-        return "directory does not exist"
-    if os.statvfs(directory).f_flag & os.ST_RDONLY:
-        return "read-only filesystem"
-    # Root passes os.access whatever the mode, so read the bits too.
-    if not os.access(directory, os.W_OK) or not os.stat(directory).st_mode & 0o222:
-        return "directory is not writable"
-    return None
-
-
-def _file_problem(path):
-    """Why an existing file ``path`` must not be replaced, or None."""
-    problem = _dir_problem(os.path.dirname(os.path.abspath(path)))
-    if problem is None and os.path.exists(path) and not os.stat(path).st_mode & 0o222:
-        problem = "read-only file"
-    return problem
-
-
-def check_output(stage_path, output):
-    """Raise ``SaveError`` unless ``output`` can be written as an overlay of ``stage_path``.
-
-    Parameters
-    ----------
-    stage_path, output : str
-
-    Raises
-    ------
-    SaveError
-        Wrong extension, ``output`` is the input stage, or it cannot be written.
-    """
-    if os.path.splitext(output)[1].lower() not in OUTPUT_EXTENSIONS:
-        raise SaveError(f"{output}: output must be .usda, .usdc or .usd")
-    if os.path.exists(output) and os.path.samefile(stage_path, output):
-        raise SaveError(f"{output}: is the input stage; choose another output")
-    problem = _file_problem(output)
-    if problem:
-        raise SaveError(f"{output}: cannot write ({problem})")
-
-
-def layer_problem(layer):
-    """Why ``layer`` cannot be saved in place, or None.
-
-    Parameters
-    ----------
-    layer : Sdf.Layer
-
-    Returns
-    -------
-    str or None
-    """
-    if layer.anonymous or not layer.realPath:
-        return "in-memory layer"
-    if Ar.IsPackageRelativePath(layer.identifier) or layer.realPath.lower().endswith(".usdz"):
-        return "inside a .usdz package"
-    if not layer.permissionToSave:
-        return "permission to save is off"
-    return _file_problem(layer.realPath)
-
-
 # --------------------------------------------------------------------------- temps
 
 
@@ -173,6 +107,23 @@ def _file_mode(path):
     return 0o666 & ~umask
 
 
+def _keep_owner(tmp, path):
+    """Give the temp the owner and group of the file it replaces, as far as we may.
+
+    A replace is a new file: without this, a layer in a shared asset folder would
+    pass to whoever ran the build, and its group would lose it.
+    """
+    if not os.path.exists(path):
+        return
+    info = os.stat(path)
+    for uid, gid in ((info.st_uid, info.st_gid), (-1, info.st_gid)):
+        try:
+            os.chown(tmp, uid, gid)
+            return
+        except PermissionError:
+            continue
+
+
 def _remove(paths):
     for path in paths:
         if os.path.exists(path):
@@ -180,8 +131,9 @@ def _remove(paths):
 
 
 def _export_temp(layer, path):
-    """Export ``layer`` to a hidden sibling of ``path``; returns the temp path."""
-    directory, name = os.path.split(os.path.abspath(path))
+    """Export ``layer`` to a hidden sibling of ``path`` (a real file, not a link to one);
+    returns the temp path."""
+    directory, name = os.path.split(path)
     stem, ext = os.path.splitext(name)
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{stem}.", suffix=ext, dir=directory)
@@ -192,6 +144,7 @@ def _export_temp(layer, path):
         if not layer.Export(tmp, args=_export_args(path)):
             raise SaveError(f"{path}: export failed")
         os.chmod(tmp, _file_mode(path))
+        _keep_owner(tmp, path)
     except (OSError, Tf.ErrorException) as exc:
         _remove([tmp])
         raise SaveError(f"{path}: cannot be written ({_first_line(exc)})") from None
@@ -205,12 +158,13 @@ def _export_temp(layer, path):
 
 
 def replace_layers(layers):
-    """Export every layer to a temp, then replace all their files; reload them.
+    """Export every layer to a temp, then replace all their files (a link's target,
+    not the link: :func:`.save_checks.file_behind`); reload them.
 
     Parameters
     ----------
     layers : sequence of Sdf.Layer
-        File-backed layers, already checked (see :func:`layer_problem`).
+        File-backed layers, already checked (see :func:`.save_checks.layer_problem`).
 
     Returns
     -------
@@ -222,13 +176,13 @@ def replace_layers(layers):
     SaveError
         An export or a replace failed; no temp file is left behind.
     """
-    temps = []
+    temps, files = [], [file_behind(layer.realPath) for layer in layers]
     try:
         with _save_section():
-            for layer in layers:
-                temps.append(_export_temp(layer, layer.realPath))
-            for tmp, layer in zip(temps, layers):
-                os.replace(tmp, layer.realPath)
+            for layer, path in zip(layers, files):
+                temps.append(_export_temp(layer, path))
+            for tmp, path in zip(temps, files):
+                os.replace(tmp, path)
     except OSError as exc:
         raise SaveError(f"{exc.filename}: cannot be replaced ({exc.strerror})") from None
     finally:
@@ -248,7 +202,7 @@ def save_layers(layers, owners):
         Layer identifier -> prim path named in the error message.
 
     Returns and raises as :func:`replace_layers`; a layer that cannot be saved
-    in place (see :func:`layer_problem`) raises ``SaveError`` before any export.
+    in place (see :func:`.save_checks.layer_problem`) raises ``SaveError`` before any export.
     """
     for layer in layers:
         problem = layer_problem(layer)
@@ -271,13 +225,14 @@ def save_overlay(overlay, output):
     list of str
         ``[abspath(output)]``, or empty when the file already held the same bytes.
     """
+    target = file_behind(output)
     with _save_section():
-        tmp = _export_temp(overlay, output)
+        tmp = _export_temp(overlay, target)
         try:
-            if os.path.exists(output) and filecmp.cmp(tmp, output, shallow=False):
+            if os.path.exists(target) and filecmp.cmp(tmp, target, shallow=False):
                 log.debug("%s unchanged", output)
                 return []
-            os.replace(tmp, output)
+            os.replace(tmp, target)
         finally:
             _remove([tmp])
     return [os.path.abspath(output)]
