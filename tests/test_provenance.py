@@ -107,30 +107,32 @@ def test_the_digest_covers_every_input_of_the_result(char):
     body = meshdata.read_body(stage, plan, skeleton)
     garment = meshdata.read_garment(stage, SHIRT, skeleton)
     settings = TransferSettings()
-    base_body = provenance.body_digest(skeleton, body)
-    base = provenance.garment_digest(base_body, garment, settings)
-    assert base == provenance.garment_digest(provenance.body_digest(skeleton, body), garment, settings)
+
+    def digest(skeleton=skeleton, body=body, garment=garment, settings=settings, mask=None,
+               skeleton_path=plan.skeleton):
+        return provenance.garment_digest(provenance.body_digest(skeleton, body), garment, settings,
+                                         mask, skeleton=skeleton_path)
+
+    base = digest()
+    assert base == digest()
     weights = body.weights.copy()
     weights.data[0] += 1e-6
     changed = {
-        "body weights": provenance.garment_digest(provenance.body_digest(
-            skeleton, dataclasses.replace(body, weights=weights)), garment, settings),
-        "joints": provenance.garment_digest(provenance.body_digest(
-            dataclasses.replace(skeleton, joints=skeleton.joints[::-1]), body), garment, settings),
-        "body points": provenance.garment_digest(provenance.body_digest(
-            skeleton, dataclasses.replace(body, points=body.points * 1.001)), garment, settings),
-        "garment points": provenance.garment_digest(base_body, dataclasses.replace(
-            garment, points_local=garment.points_local + 1e-4), settings),
-        "geomBindTransform": provenance.garment_digest(base_body, dataclasses.replace(
-            garment, geom_bind=garment.geom_bind * 2), settings),
-        "topology": provenance.garment_digest(base_body, dataclasses.replace(
-            garment, triangles=garment.triangles[::-1]), settings),
-        "settings": provenance.garment_digest(base_body, garment, settings.replace(max_angle=31.0)),
-        "inpaint mask": provenance.garment_digest(base_body, garment, settings,
-                                                  np.zeros(len(garment.points), bool)),
+        "body weights": digest(body=dataclasses.replace(body, weights=weights)),
+        "joints": digest(skeleton=dataclasses.replace(skeleton, joints=skeleton.joints[::-1])),
+        "body points": digest(body=dataclasses.replace(body, points=body.points * 1.001)),
+        "garment points": digest(garment=dataclasses.replace(garment, points_local=garment.points_local + 1e-4)),
+        "geomBindTransform": digest(garment=dataclasses.replace(garment, geom_bind=garment.geom_bind * 2)),
+        "topology": digest(garment=dataclasses.replace(garment, triangles=garment.triangles[::-1])),
+        "settings": digest(settings=settings.replace(max_angle=31.0)),
+        "inpaint mask": digest(mask=np.zeros(len(garment.points), bool)),
+        "skeleton": digest(skeleton_path="/Char/OtherSkel"),
     }
     assert all(d != base for d in changed.values()), changed
     assert len(set(changed.values())) == len(changed)
+    # The whole character elsewhere in the namespace (a second use of its asset): the same binding.
+    moved = dataclasses.replace(garment, path="/World/B" + garment.path)
+    assert digest(garment=moved, skeleton_path="/World/B" + plan.skeleton) == base
 
 
 def test_the_digest_covers_the_tool_version(char, monkeypatch):

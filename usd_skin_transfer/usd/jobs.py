@@ -166,7 +166,7 @@ def _inputs(stage, plan, garment, skeleton, surfaces, options, selection):
     source = _source(stage, plan, prim, skeleton, surfaces)
     arrays = meshdata.read_garment(stage, garment.path, skeleton)
     mask = schema.inpaint_mask(prim, len(arrays.points))
-    digest = provenance.garment_digest(source.digest, arrays, settings, mask)
+    digest = provenance.garment_digest(source.digest, arrays, settings, mask, skeleton=plan.skeleton)
     freshness = found
     if found == "ours":
         force = options.get("force") or options["on_existing"] == "overwrite"

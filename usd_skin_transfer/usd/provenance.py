@@ -10,9 +10,11 @@ What the digest covers:
 
 * the body, as one source surface (:func:`body_digest`): its points in
   skeleton space, triangles, joint weights, influences per point and skinning
-  method, plus the skeleton's path and joint names;
+  method, plus the skeleton's joint names;
 * the garment: its local points, its ``geomBindTransform`` (garment local to
-  skeleton space), its triangles, and the artist's inpaint mask;
+  skeleton space, to float precision), its triangles, the artist's inpaint mask, and where its
+  skeleton is *from the garment* (``../../Skel``), so two uses of one asset (a
+  crowd, a shot holding the character twice) agree on the binding that asset holds;
 * the resolved settings (defaults, CLI flags and schema values merged);
 * the tool version, so an upgrade recomputes everything once.
 
@@ -25,6 +27,7 @@ import hashlib
 import json
 
 import numpy as np
+from pxr import Sdf
 
 from .. import __version__
 from ..core.surface_cache import surface_key
@@ -59,7 +62,7 @@ def body_digest(skeleton, body, key=None):
     Parameters
     ----------
     skeleton : SkeletonInfo
-        Its ``path`` and ``joints`` are hashed.
+        Its ``joints`` are hashed (its path goes into :func:`garment_digest`).
     body : BodyArrays
         ``points`` (n,3), ``triangles`` (m,3), ``weights`` (n,J), ``max_influences``,
         ``skinning_method``.
@@ -74,13 +77,12 @@ def body_digest(skeleton, body, key=None):
     """
     hasher = _hasher()
     _add_text(hasher, key or surface_key(body.points, body.triangles, body.weights))
-    _add_text(hasher, skeleton.path)
     _add_text(hasher, "\n".join(skeleton.joints))
     _add_text(hasher, f"{int(body.max_influences)} {body.skinning_method}")
     return hasher.hexdigest()
 
 
-def garment_digest(body, garment, settings, inpaint_mask=None):
+def garment_digest(body, garment, settings, inpaint_mask=None, *, skeleton):
     """Hash of everything one garment's binding depends on.
 
     Parameters
@@ -92,6 +94,8 @@ def garment_digest(body, garment, settings, inpaint_mask=None):
     settings : TransferSettings
         The resolved settings.
     inpaint_mask : (n,) bool array, optional
+    skeleton : str
+        Path of the skeleton it is bound to; hashed relative to ``garment.path``.
 
     Returns
     -------
@@ -102,8 +106,11 @@ def garment_digest(body, garment, settings, inpaint_mask=None):
     _add_text(hasher, __version__)
     _add_text(hasher, body)
     _add_array(hasher, garment.points_local, np.float64)
-    _add_array(hasher, garment.geom_bind, np.float64)
+    # At the points' own precision: two uses of one asset compose its transforms with
+    # different rounding, and must not take each other's binding for stale.
+    _add_array(hasher, garment.geom_bind, np.float32)
     _add_array(hasher, garment.triangles, np.int64)
+    _add_text(hasher, Sdf.Path(skeleton).MakeRelativePath(Sdf.Path(garment.path)))
     _add_text(hasher, json.dumps(dataclasses.asdict(settings), sort_keys=True))
     if inpaint_mask is not None:
         _add_array(hasher, inpaint_mask, np.bool_)
