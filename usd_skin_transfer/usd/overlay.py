@@ -12,10 +12,15 @@ from pxr import Sdf
 
 from ..errors import AuthoringError
 
-# Stage metadata the overlay must carry; the time ones also keep Pcp from
-# scaling the sublayer's time samples by a fps mismatch.
-_OVERLAY_METADATA = ("defaultPrim", "upAxis", "metersPerUnit", "timeCodesPerSecond",
-                     "framesPerSecond", "startTimeCode", "endTimeCode")
+# Stage metadata the overlay must carry, since a stage reads it from its root layer
+# only: the time ones also keep Pcp from scaling the sublayer's time samples by a
+# fps mismatch, and without the expression variables an asset path such as
+# `"./shirt_${VER}.usda"` no longer resolves, and its garment is gone.
+_OVERLAY_METADATA = ("defaultPrim", "upAxis", "metersPerUnit", "kilogramsPerUnit",
+                     "timeCodesPerSecond", "framesPerSecond", "framePrecision",
+                     "startTimeCode", "endTimeCode", "startFrame", "endFrame",
+                     "expressionVariables", "colorConfiguration", "colorManagementSystem",
+                     "fallbackPrimTypes", "renderSettingsPrimPath")
 
 
 def create_overlay(input_path, output_path):
