@@ -131,6 +131,62 @@ def test_second_run_changes_nothing(tmp_path):
     assert snapshot(tmp_path) == first
 
 
+def test_an_asset_used_twice_settles_after_one_run(tmp_path):
+    """A shot holding the character twice (a crowd): both uses write the same binding into
+    the shared asset, so a second run in place changes nothing."""
+    (tmp_path / "asset").mkdir()
+    usdbuild.write_layer_composition(tmp_path / "asset")
+    shot = usdbuild.new_stage(str(tmp_path / "shot.usda"))
+    for name, moved in (("A", (0, 0, 0)), ("B", (3, 0, 1))):
+        prim = shot.DefinePrim(f"/World/{name}")
+        prim.GetReferences().AddReference("./asset/shot.usda")
+        usdbuild.set_xform(prim, usdbuild.matrix(moved, (0, 1, 0), 40 * (name == "B")))
+    shot.GetRootLayer().Save()
+    first = transfer_stage(tmp_path / "shot.usda")
+    assert first.written and {g.status for g in first.garments} == {"bound"}
+    before = snapshot(tmp_path)
+    again = transfer_stage(tmp_path / "shot.usda")
+    assert {g.status for g in again.garments} == {"skipped"} and again.written == []
+    assert snapshot(tmp_path) == before
+
+
+def test_the_overlay_keeps_what_the_stage_reads_from_its_root_layer(tmp_path):
+    """A garment asset picked by an expression variable, as versioned pipelines do: with
+    ``-o`` the overlay becomes the root layer, so it must carry the variables (and the
+    stage metadata beside them) or the garment is gone from the output."""
+    case = usdbuild.write_layer_composition(tmp_path)
+    os.rename(case.files["shirt"], tmp_path / "shirt_v2.usda")
+    layer = Sdf.Layer.FindOrOpen(case.root_layer)
+    layer.expressionVariables = {"SHIRT_VERSION": "v2"}
+    layer.pseudoRoot.SetInfo("kilogramsPerUnit", 0.001)
+    stage = Usd.Stage.Open(layer)
+    stage.GetPrimAtPath(case.garments["Shirt"]).GetReferences().SetReferences(
+        [Sdf.Reference('`"./shirt_${SHIRT_VERSION}.usda"`')])
+    layer.Save()
+    out = tmp_path / "out.usda"
+    report = transfer_stage(case.root_layer, out)
+    assert case.garments["Shirt"] in {g.path for g in report.garments if g.status == "bound"}
+    composed = assert_verified(out, case.garments.values(), case.skeleton)
+    assert composed.GetMetadata("kilogramsPerUnit") == 0.001
+
+
+def test_a_save_through_a_symbolic_link_writes_its_target_and_keeps_the_link(tmp_path):
+    """``shirt.usda`` as a ``latest`` link to a versioned layer, and the stage itself a link."""
+    case = usdbuild.write_layer_composition(tmp_path)
+    os.rename(case.files["shirt"], tmp_path / "shirt_v002.usda")
+    os.symlink("shirt_v002.usda", case.files["shirt"])
+    os.rename(case.root_layer, tmp_path / "shot_v001.usda")
+    os.symlink("shot_v001.usda", case.root_layer)
+    before = snapshot(tmp_path)
+    report = transfer_stage(case.root_layer)
+    assert {g.status for g in report.garments} == {"bound"}
+    assert os.path.islink(case.files["shirt"]) and os.path.islink(case.root_layer)
+    after = snapshot(tmp_path)
+    assert after["shirt_v002.usda"] != before["shirt_v002.usda"]
+    assert not [name for name in after if name not in before]
+    assert_verified(case.root_layer, case.garments.values(), case.skeleton)
+
+
 def test_overlay_rerun_is_byte_identical(tmp_path):
     src, c = character_with_distractors(tmp_path)
     out = tmp_path / "out.usda"
