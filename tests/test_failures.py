@@ -91,6 +91,26 @@ def test_an_output_naming_a_layer_the_stage_reads_is_refused(tmp_path, capsys, n
     assert snapshot(tmp_path) == before
 
 
+def test_a_report_goes_into_new_folders_and_an_unwritable_one_fails_first(tmp_path, capsys):
+    """The report is written after the layers, so where it cannot go is found before."""
+    case = usdbuild.write_layer_composition(tmp_path / "stage")
+    report = tmp_path / "reports" / "today" / "r.json"
+    assert transfer_stage(case.root_layer, report=report).written
+    assert report.is_file()
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o555)
+    before = snapshot(tmp_path)
+    try:
+        with pytest.raises(SaveError, match="cannot write the report"):
+            transfer_stage(case.root_layer, force=True, report=locked / "new" / "r.json")
+        code, line = _error_line(capsys, [case.root_layer, "--force", "--report-dir", str(locked / "pictures")])
+    finally:
+        locked.chmod(0o755)
+    assert code == 1 and "cannot write the report (directory is not writable)" in line
+    assert snapshot(tmp_path) == before
+
+
 @MODES
 def test_read_only_filesystem(tmp_path, capsys, monkeypatch, overlay):
     src = tmp_path / "char.usda"

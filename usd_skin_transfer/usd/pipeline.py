@@ -99,6 +99,10 @@ def transfer_stage(stage, output=None, *, settings=None, garments=None, bodies=N
                          version=__version__)
     if output:
         save_checks.check_output(stage_path, output)
+    if report:
+        save_checks.check_report_path(os.fspath(report))
+    if report_dir:
+        save_checks.check_report_path(os.fspath(report_dir), directory=True)
     usd_stage, overlay, carried = _open(stage_path, output)
     options = {"base": settings or DEFAULT_SETTINGS, "overrides": dict(cli_overrides or {}),
                "on_existing": on_existing, "quality": quality, "report_dir": report_dir,
@@ -288,6 +292,7 @@ def _owners(layers, layers_by_garment):
 
 def _write_reports(result, report, report_dir):
     if report:
+        os.makedirs(os.path.dirname(os.path.abspath(report)), exist_ok=True)
         result.write_json(report)
     if report_dir:
         os.makedirs(report_dir, exist_ok=True)

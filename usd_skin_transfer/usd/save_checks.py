@@ -75,6 +75,30 @@ def check_output(stage_path, output):
         raise SaveError(f"{output}: cannot write ({problem})")
 
 
+def check_report_path(path, *, directory=False):
+    """Raise ``SaveError`` unless a report can be written at ``path`` (its folders made).
+
+    Checked before the run, since the report is written after the layers are saved.
+
+    Parameters
+    ----------
+    path : str
+        The JSON file (``--report``), or with ``directory`` the folder (``--report-dir``).
+    directory : bool
+    """
+    folder = os.path.abspath(path if directory else os.path.dirname(os.path.abspath(path)))
+    existing = folder
+    while not os.path.exists(existing):
+        existing = os.path.dirname(existing)
+    problem = _dir_problem(existing) if os.path.isdir(existing) else "not a directory"
+    if problem is None and not directory and os.path.isdir(path):
+        problem = "is a directory"
+    if problem is None and not directory and os.path.exists(path) and not os.access(path, os.W_OK):
+        problem = "read-only file"
+    if problem:
+        raise SaveError(f"{path}: cannot write the report ({problem})")
+
+
 def check_output_apart(output, layers):
     """Raise ``SaveError`` when ``output`` is the file of one of ``layers``.
 
