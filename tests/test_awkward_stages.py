@@ -233,6 +233,24 @@ def test_a_garment_left_far_from_its_body_is_bound_and_verifies(tmp_path):
     assert np.all(weights == weights[0])
 
 
+def test_a_garment_placed_only_by_time_samples_is_bound_where_it_stands_at_rest(tmp_path):
+    """A transform keyed from frame 1 with no default value has none at ``Default``."""
+    path = tmp_path / "char.usda"
+    c = usdbuild.make_character(str(path), garments=("Shirt",))
+    prim = c.stage.GetPrimAtPath(c.garments[0])
+    points = UsdGeom.Mesh(prim).GetPointsAttr()
+    points.Set(Vt.Vec3fArray.FromNumpy(np.asarray(points.Get(), np.float32) - [0, 0, 0.3]))
+    move = UsdGeom.Xformable(prim).AddTranslateOp(opSuffix="keyed")
+    for frame in (1, 2, 3):
+        move.Set((0.0, 0.0, 0.3 + 0.1 * (frame - 1)), frame)
+    c.stage.GetRootLayer().Save()
+    report = transfer_stage(path, tmp_path / "out.usda")
+    assert report.garments[0].matched == len(np.asarray(points.Get()))
+    stage = assert_verified(tmp_path / "out.usda", c.garments, SKEL)
+    binding = UsdSkel.BindingAPI(stage.GetPrimAtPath(c.garments[0]))
+    assert np.allclose(binding.GetGeomBindTransformAttr().Get().ExtractTranslation(), (0, 0, 0.3))
+
+
 @pytest.mark.parametrize("empty", ["no points", "points blocked"])
 def test_an_empty_garment_is_skipped_and_the_rest_bound(tmp_path, capsys, empty):
     """An emptied placeholder or LOD under the SkelRoot: nothing to bind, so it must not stop the build."""

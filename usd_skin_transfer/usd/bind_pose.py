@@ -52,8 +52,39 @@ def bind_time(attr):
     return Usd.TimeCode.EarliestTime()
 
 
+def _only_sampled(attr):
+    return attr.Get(Usd.TimeCode.Default()) is None and attr.GetNumTimeSamples() > 0
+
+
+def placement_time(prim):
+    """When a point-based prim is read at rest: ``Default``, or ``EarliestTime`` when its
+    points, or a transform placing it (its own or an ancestor's), hold only time samples.
+
+    At ``Default`` a transform with only samples has no value, so an animated garment
+    would be bound where it never is (an exported cache, or a prop keyed from frame 1).
+
+    Parameters
+    ----------
+    prim : Usd.Prim
+        A Mesh (any ``UsdGeom.PointBased``).
+
+    Returns
+    -------
+    Usd.TimeCode
+    """
+    attrs = [UsdGeom.PointBased(prim).GetPointsAttr()]
+    placing = prim
+    while placing and not placing.IsPseudoRoot():
+        if placing.IsA(UsdGeom.Xformable):
+            attrs += [op.GetAttr() for op in UsdGeom.Xformable(placing).GetOrderedXformOps()]
+        placing = placing.GetParent()
+    if any(_only_sampled(attr) for attr in attrs):
+        return Usd.TimeCode.EarliestTime()
+    return Usd.TimeCode.Default()
+
+
 def bind_points(prim):
-    """A point-based prim's points at its bind time.
+    """A point-based prim's points at its rest time.
 
     Parameters
     ----------
@@ -63,13 +94,12 @@ def bind_points(prim):
     Returns
     -------
     time : Usd.TimeCode
-        :func:`bind_time` of its points.
+        :func:`placement_time` of the prim.
     points : Vt.Vec3fArray or None
         None when no value is authored (or it is blocked).
     """
-    attr = UsdGeom.PointBased(prim).GetPointsAttr()
-    time = bind_time(attr)
-    return time, attr.Get(time)
+    time = placement_time(prim)
+    return time, UsdGeom.PointBased(prim).GetPointsAttr().Get(time)
 
 
 def gf_matrix(gf):

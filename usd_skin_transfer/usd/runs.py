@@ -18,7 +18,7 @@ from pxr import Sdf, UsdGeom
 from ..errors import AuthoringError, DiscoveryError, SkinTransferError, prim_message
 from ..quality.report import selection_label
 from . import discovery, variants
-from .bind_pose import bind_time
+from .bind_pose import placement_time
 from .jobs import compute_jobs
 
 
@@ -112,7 +112,7 @@ def fingerprint(stage, garment, plan):
     """
     prim = stage.GetPrimAtPath(garment.path)
     mesh = UsdGeom.Mesh(prim)
-    time = bind_time(mesh.GetPointsAttr())
+    time = placement_time(prim)
     cache = UsdGeom.XformCache(time)
     placement = (cache.GetLocalToWorldTransform(prim)
                  * cache.GetLocalToWorldTransform(stage.GetPrimAtPath(plan.skeleton)).GetInverse())
