@@ -130,7 +130,8 @@ def anchor_unmatched_pieces(state):
                 state.anchor(anchors, state.m["weights"][anchors], POLICY_RELAX_ANGLE, c)
             else:
                 orphan.append(c)
-    state.solve([c for c in range(len(pieces)) if c not in orphan])
+    orphans = set(orphan)
+    state.solve([c for c in range(len(pieces)) if c not in orphans])
     if orphan:
         _anchor_orphans(state, policy, pieces, orphan)
         state.solve(orphan)
@@ -157,6 +158,9 @@ def _anchor_orphans(state, policy, pieces, orphan):
         copied = (shares @ state.W[weighted]).tocsr()
     else:
         dist, copied = np.full(members.size, np.inf), None
+    # Rows are gathered per source and cut out once: a slice per piece is a sparse
+    # index each, which for 50k hair cards costs more than the rest of the transfer.
+    from_part, from_body = ([], []), ([], [])
     at = 0
     for c in orphan:
         piece = pieces[c]
@@ -165,12 +169,17 @@ def _anchor_orphans(state, policy, pieces, orphan):
         part_gap = float(d.min())
         body_anchors, body_gap = nearest_body_anchors(piece, state.m["sq_dist"], state.D)
         name = choose_fallback(policy, part_gap, body_gap, state.D)
+        state.reports[c] = (name, part_gap if name == POLICY_NEAREST_PART else body_gap)
         if name == POLICY_DETACHED:
             state.anchor(piece, _closest_copy(piece, state.m, piece.size), name, c, body_gap)
         elif name == POLICY_NEAREST_PART:
             near = d <= part_gap + state.D
-            state.anchor(piece[near], copied[own[near]], name, c, part_gap)
-        elif name == POLICY_CLOSEST_POINT:
-            state.anchor(piece, state.m["weights"][piece], name, c, body_gap)
+            from_part[0].append(piece[near])
+            from_part[1].append(own[near])
         else:
-            state.anchor(body_anchors, state.m["weights"][body_anchors], name, c, body_gap)
+            anchors = piece if name == POLICY_CLOSEST_POINT else body_anchors
+            from_body[0].append(anchors)
+            from_body[1].append(anchors)
+    for (points, rows), source in ((from_part, copied), (from_body, state.m["weights"])):
+        if points:
+            state.fix(np.concatenate(points), source[np.concatenate(rows)])

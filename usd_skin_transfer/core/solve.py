@@ -132,11 +132,15 @@ class Solve:
         return cleanup.piece_members(self.labels)
 
     def anchor(self, anchors, weights, policy_name, piece_id, gap=0.0):
+        """Fix ``anchors`` to ``weights`` ((a,J) csr) and report the piece's policy."""
+        self.fix(anchors, weights)
+        self.reports[piece_id] = (policy_name, gap)
+
+    def fix(self, anchors, weights):
         """Fix ``anchors`` to ``weights`` ((a,J) csr); written in one go by :meth:`flush`."""
         self.known[anchors] = True
         self.fallback[anchors] = True
         self.pending.append((anchors, weights))
-        self.reports[piece_id] = (policy_name, gap)
 
     def flush(self):
         # One row replacement for all anchors: per-piece replacement is O(n) each.
