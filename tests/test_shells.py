@@ -119,11 +119,13 @@ def test_other_pieces_are_not_back_shells(layer):
 
 
 def _brute_front_points(V, N, labels, count, D):
-    """front_points without the box test or the trees: every kept piece, every pair of points."""
+    """front_points without the candidates or the trees: every kept piece, every pair of points
+    (pieces in the same order: largest first, among equals the one facing out first)."""
     front = np.full(len(V), -1)
     sizes = np.bincount(labels[labels >= 0], minlength=count)
     kept = []
-    for p in sorted(range(count), key=lambda c: (-sizes[c], c)):
+    outward = shells._outwardness(V, N, labels, count)
+    for p in sorted(range(count), key=lambda c: (-sizes[c], -outward[c], c)):
         P = np.flatnonzero(labels == p)
         for q in kept:
             Q = np.flatnonzero(labels == q)
@@ -153,6 +155,32 @@ def test_front_points_agree_with_a_brute_force_search(seed):
     offsets = np.cumsum([0] + [len(v) for v, _ in parts])
     V = np.vstack([v for v, _ in parts])
     F = np.vstack([f + o for (_, f), o in zip(parts, offsets)])
+    N = vertex_normals(V, F)
+    labels, count = cleanup.vertex_components(F, len(V))
+    D = _D(V)
+    got = shells.front_points(V, N, labels, count, D)
+    assert (got >= 0).any()
+    assert np.array_equal(got, _brute_front_points(V, N, labels, count, D))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_front_points_of_hair_cards_agree_with_a_brute_force_search(seed):
+    """Cards side by side, stacked facing the same way, and stacked back to back: only the
+    last are backs, and the samples' pruning of candidates must not lose one."""
+    rng = np.random.default_rng(seed)
+    quad = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float) * 0.01
+    V, F = [], []
+    for card in range(60):
+        corner = np.array([0.012 * (card % 10), 0.012 * (card // 10), 0.0])
+        points = quad * rng.uniform(0.8, 1.2) + corner
+        layers = [(points, [0, 1, 2, 0, 2, 3])]
+        kind = rng.integers(3)
+        if kind:  # a second card a hair's breadth behind, wound the other way (1) or the same way (2)
+            layers.append((points + [0, 0, -1e-4], [0, 2, 1, 0, 3, 2] if kind == 1 else [0, 1, 2, 0, 2, 3]))
+        for P, corners in layers:
+            F.append(np.array(corners).reshape(2, 3) + sum(len(v) for v in V))
+            V.append(P)
+    V, F = np.vstack(V), np.vstack(F)
     N = vertex_normals(V, F)
     labels, count = cleanup.vertex_components(F, len(V))
     D = _D(V)

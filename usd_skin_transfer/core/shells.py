@@ -61,7 +61,7 @@ def front_points(V, N, labels, count, max_distance):
     gap = SHELL_GAP * max_distance
     members = cleanup.piece_members(labels)
     sizes = np.array([m.size for m in members])
-    candidates = _neighbouring_pieces(V, labels, members, sizes, gap)
+    candidates = _neighbouring_pieces(V, N, labels, members, sizes, gap)
     rank = np.empty(count, dtype=np.int64)
     rank[np.lexsort((np.arange(count), -_outwardness(V, N, labels, count), -sizes))] = np.arange(count)
     kept, trees = np.zeros(count, dtype=bool), {}
@@ -88,8 +88,9 @@ def _outwardness(V, N, labels, count):
         np.bincount(labels[face_on], minlength=count), 1)
 
 
-def _neighbouring_pieces(V, labels, members, sizes, gap):
-    """For every piece, the other pieces with a point within ``gap`` of one of its sample points.
+def _neighbouring_pieces(V, N, labels, members, sizes, gap):
+    """For every piece, the other pieces it may lie on: within ``gap`` of enough of its
+    sample points, facing the other way there.
 
     A back shell lies on its front at nearly every point, so a few points spread over
     it find the front; one tree over all points serves every piece.
@@ -99,12 +100,28 @@ def _neighbouring_pieces(V, labels, members, sizes, gap):
     step = np.arange(k.sum()) - np.repeat(np.cumsum(k) - k, k)  # 0..k-1 within each piece
     order = np.concatenate(members)
     at = np.repeat(np.cumsum(sizes) - sizes, k) + step * (np.repeat(sizes, k) - 1) // np.maximum(np.repeat(k, k) - 1, 1)
-    found = cKDTree(V).query_ball_point(V[order[at]], gap)
+    sampled = order[at]
+    found = cKDTree(V).query_ball_point(V[sampled], gap)
     hits = np.fromiter((len(f) for f in found), dtype=np.int64, count=len(found))
-    pairs = np.unique(np.repeat(owner, hits) * len(members) + labels[np.fromiter(
-        (i for f in found for i in f), dtype=np.int64, count=int(hits.sum()))])
-    p, q = pairs // len(members), pairs % len(members)
-    keep = (q != p)
+    hit = np.fromiter((i for f in found for i in f), dtype=np.int64, count=int(hits.sum()))
+    sample = np.repeat(np.arange(len(found)), hits)
+    facing_away = np.einsum("ij,ij->i", N[sampled[sample]], N[hit]) < 0
+    count = len(members)
+
+    def piece_pairs(sample, hit):  # each sample counts once for each piece it finds
+        found_by = np.unique(sample * count + labels[hit])
+        return np.unique(owner[found_by // count] * count + found_by % count, return_counts=True)
+
+    pairs, _ = piece_pairs(sample, hit)
+    facing_pairs, facing_samples = piece_pairs(sample[facing_away], hit[facing_away])
+    samples_near = np.zeros(len(pairs), dtype=np.int64)
+    samples_near[np.searchsorted(pairs, facing_pairs)] = facing_samples
+    p, q = pairs // count, pairs % count
+    # A back has SHELL_COVER of its points near its front, so at least this many of its
+    # samples, whatever the others do: neighbours that touch it at a rim (hair cards side
+    # by side) are no candidates, and no tree is built for them.
+    needed = np.ceil(SHELL_COVER * sizes) - (sizes - k)
+    keep = (q != p) & (samples_near >= needed[p])
     near = [[] for _ in members]
     for a, b in zip(p[keep].tolist(), q[keep].tolist()):
         near[a].append(b)
