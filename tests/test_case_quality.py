@@ -302,3 +302,23 @@ def test_the_probe_table_tallies_what_quality_scores_under_each_probe(tmp_path, 
     assert tallies["sink 0.5"]["B"]["garments"] == 5 and tallies["sink 0.5"]["A"]["garments"] == 0
     printed = capsys.readouterr().out
     assert "| | as they are | sink 0.5 | all |" in printed and "| of them only facing away |" in printed
+
+
+def test_copies_of_a_point_rounded_apart_are_one_point(shared_cases):
+    """The dress case's hair with every face on points of its own, each copy one float32
+    ulp off (an exporter's rounding): welded, the faces do not part when posed."""
+    from usd_skin_transfer import transfer_weights
+    from usd_skin_transfer.core import BodySurface
+
+    with _benchmarks_importable():
+        import _cases
+    case = _cases.load_stage(shared_cases / "rpm_dress_heels" / "stage.usda")
+    hair = next(g for g in case.garments if g.path.endswith("Hair"))
+    body = BodySurface(case.body.points, case.body.faces, case.body.weights)
+    corners = hair.points[hair.faces.ravel()].astype(np.float32)
+    away = np.where(np.random.default_rng(0).random(corners.shape) < 0.5, -np.inf, np.inf)
+    apart = np.nextafter(corners, away.astype(np.float32)).astype(np.float64)
+    welded = transfer_weights(None, None, None, hair.points, hair.faces, body=body).weights
+    split = transfer_weights(None, None, None, apart, np.arange(len(apart)).reshape(-1, 3), body=body).weights
+    dense = [w.toarray() if hasattr(w, "toarray") else np.asarray(w) for w in (welded, split)]
+    assert np.abs(dense[1] - dense[0][hair.faces.ravel()]).max() < 1e-6

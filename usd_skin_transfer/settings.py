@@ -23,8 +23,10 @@ class Tolerances:
     All lengths are relative to the garment's bounding-box diagonal unless noted.
     """
 
-    #: Points closer than this (× bbox diagonal) are treated as duplicates.
-    merge: float = 1e-9
+    #: Points closer than this (× bbox diagonal) are treated as duplicates: a few float32
+    #: ulps of a garment near its origin, so copies of one point that an exporter
+    #: rounded apart are still one point (unwelded, each copy would take its own weights).
+    merge: float = 2.0**-20
     #: Triangles with area below this (× diagonal²) count as degenerate.
     degenerate_area: float = 1e-14
     #: Floor on Voronoi mass (× mean vertex area) so M⁻¹ stays finite.
