@@ -77,9 +77,15 @@ def body_without_any_weight(stage):
     return "/Char/Body/Torso"
 
 
+def body_without_any_triangle(stage):
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/Char/Body/Torso"))
+    mesh.CreateHoleIndicesAttr(Vt.IntArray(list(range(len(mesh.GetFaceVertexCountsAttr().Get())))))
+    return "/Char/Body/Torso"
+
+
 BROKEN = [nan_points, infinite_points, face_index_out_of_range, counts_do_not_add_up,
           body_joint_index_outside_skeleton, body_weights_wrong_length, body_skeleton_target_missing,
-          body_without_any_weight]
+          body_without_any_weight, body_without_any_triangle]
 
 
 @MODES

@@ -131,8 +131,9 @@ def read_body(stage, plan, skeleton):
     Raises
     ------
     MeshError, BindingError
-        Broken points/topology, joint indices out of range, weight arrays of
-        the wrong length, ``skel:joints`` naming joints not in the skeleton.
+        Broken points/topology, no triangle on any body mesh, joint indices out of
+        range, weight arrays of the wrong length, ``skel:joints`` naming joints not
+        in the skeleton.
     """
     cache = UsdSkel.Cache()
     cache.Populate(UsdSkel.Root(stage.GetPrimAtPath(plan.skel_root)), Usd.TraverseInstanceProxies())
@@ -144,6 +145,9 @@ def read_body(stage, plan, skeleton):
         logger.warning("%s", prim_message(plan.bodies[0], (
             f"bodies on <{plan.skeleton}> use different skinning methods {sorted(set(methods))}; "
             f"using {methods[0]}")))
+    if not any(len(p[1]) for p in parts):  # points with no face have no surface to copy from
+        raise MeshError(prim_message(plan.bodies[0], "body has no triangles (every face is a hole, "
+                                     "or has fewer than three points)"))
     weights = stacked_weights(plan.bodies, [p[2] for p in parts], plan.skeleton)
     row_nnz = np.diff(weights.indptr)
     return BodyArrays(
