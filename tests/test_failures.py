@@ -8,6 +8,7 @@ import pytest
 from pxr import Sdf, Usd, UsdGeom, UsdUtils
 
 import usdbuild
+import variantbuild
 from test_pipeline import snapshot
 from usd_skin_transfer import transfer_stage
 from usd_skin_transfer.cli import main
@@ -108,6 +109,31 @@ def test_a_report_goes_into_new_folders_and_an_unwritable_one_fails_first(tmp_pa
     finally:
         locked.chmod(0o755)
     assert code == 1 and "cannot write the report (directory is not writable)" in line
+    assert snapshot(tmp_path) == before
+
+
+@MODES
+@pytest.mark.parametrize("missing, site", [("shirt", "</Char/Garments/Shirt>"), ("body", "</>")])
+def test_an_asset_that_does_not_resolve_fails_the_run(tmp_path, capsys, overlay, missing, site):
+    """A garment's reference or the body's sublayer gone (a typo, a file not synced): USD
+    composes without it, and binding the rest would ship the character without it."""
+    case = usdbuild.write_layer_composition(tmp_path)
+    os.remove(case.files[missing])
+    argv = [case.root_layer] + (["-o", str(tmp_path / "out.usda")] if overlay else [])
+    before = snapshot(tmp_path)
+    code, line = _error_line(capsys, argv)
+    assert code == 1 and line.startswith(f"usdskintransfer: error: {site}: composition failed: ")
+    assert os.path.basename(case.files[missing]) in line and line.endswith("; nothing was written")
+    assert snapshot(tmp_path) == before
+
+
+def test_an_asset_only_a_variant_composes_fails_the_run_naming_the_variant(tmp_path):
+    case = variantbuild.write_outfit_stage(tmp_path)
+    os.remove(case.files["scarf"])  # the formal outfit's payload
+    before = snapshot(tmp_path)
+    with pytest.raises(InputError, match=r"Scarf>.*composition failed") as failed:
+        transfer_stage(case.root_layer, tmp_path / "out.usda")
+    assert "outfit=formal" in str(failed.value)
     assert snapshot(tmp_path) == before
 
 

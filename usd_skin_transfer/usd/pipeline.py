@@ -32,6 +32,7 @@ from ..quality.report import StageReport
 from ..settings import DEFAULT_SETTINGS
 from . import authoring, resume, save_checks, saving, verification
 from .combinations import MAX_COMBINATIONS, combinations
+from .composition import check_composed
 from .overlay import create_overlay
 from .runs import compute_runs, labelled
 from .variants import Choice, apply_selection, in_place_target, overlay_target
@@ -185,10 +186,13 @@ def _open(stage_path, output):
     """(stage, overlay layer or None, what the overlay carried over from its file or None)."""
     layer = saving.open_layer(stage_path)
     if not output:
-        return Usd.Stage.Open(layer, Usd.Stage.LoadAll), None, None
+        stage = Usd.Stage.Open(layer, Usd.Stage.LoadAll)
+        check_composed(stage)
+        return stage, None, None
     overlay = create_overlay(stage_path, output)
     carried = resume.carry_over(overlay, output)
     stage = Usd.Stage.Open(overlay, Usd.Stage.LoadAll)
+    check_composed(stage)
     save_checks.check_output_apart(output, stage.GetUsedLayers())
     return stage, overlay, carried
 

@@ -19,6 +19,7 @@ from ..errors import AuthoringError, DiscoveryError, SkinTransferError, prim_mes
 from ..quality.report import selection_label
 from . import discovery, variants
 from .bind_pose import placement_time
+from .composition import check_composed
 from .jobs import compute_jobs
 
 
@@ -199,6 +200,7 @@ def compute_runs(stage, selections, result, options, *, garments=None, bodies=No
         named.update(p for group in narrowed if group for p in group)
         before = len(failures)
         try:
+            check_composed(stage)  # a variant may reference what is missing
             plans = discovery.discover(stage, garments=narrowed[0], bodies=narrowed[1])
             plans = [seen.split(stage, plan, run, failures) for plan in plans]
             run.jobs = compute_jobs(stage, [p for p in plans if p.garments], result, options)
