@@ -187,6 +187,29 @@ def test_a_save_through_a_symbolic_link_writes_its_target_and_keeps_the_link(tmp
     assert_verified(case.root_layer, case.garments.values(), case.skeleton)
 
 
+def test_garments_referencing_a_library_mesh_are_bound_on_their_own_paths(tmp_path):
+    """Internal references to one library Mesh outside the SkelRoot, placed twice: in place
+    each use is bound on its own path in the file, and the library prim stays unbound (a
+    binding outside a SkelRoot is invalid, and every use would share it)."""
+    path = tmp_path / "char.usda"
+    c = usdbuild.make_character(str(path), garments=())
+    UsdGeom.Scope.Define(c.stage, "/Library")
+    usdbuild.add_garment(c.stage, "/Library/Shirt", *usdbuild.garment_geometry(0))
+    UsdGeom.Xform.Define(c.stage, "/Char/Garments")
+    uses = ("/Char/Garments/ShirtA", "/Char/Garments/ShirtB")
+    for use, moved in zip(uses, ((0, 0, 0), (0, 0.05, 0))):
+        prim = c.stage.DefinePrim(use)
+        prim.GetReferences().AddInternalReference("/Library/Shirt")
+        usdbuild.set_xform(prim, usdbuild.matrix(moved))
+    c.stage.GetRootLayer().Save()
+    report = transfer_stage(path)
+    assert [g.status for g in report.garments] == ["bound", "bound"]
+    stage = assert_verified(path, uses, c.skeleton)
+    assert not stage.GetPrimAtPath("/Library/Shirt").HasAPI(UsdSkel.BindingAPI)
+    geom_binds = [UsdSkel.BindingAPI(stage.GetPrimAtPath(u)).GetGeomBindTransformAttr().Get() for u in uses]
+    assert geom_binds[0] != geom_binds[1]
+
+
 def test_overlay_rerun_is_byte_identical(tmp_path):
     src, c = character_with_distractors(tmp_path)
     out = tmp_path / "out.usda"

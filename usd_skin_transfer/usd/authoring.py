@@ -104,6 +104,9 @@ def _composition_targets(prim):
                 and spec.layer in a.GetTargetNode().layerStack.layers), None)
     if arc is None:
         return []
+    arc = _outside_internal_arcs(arc, arcs)
+    if arc is None:
+        return []
     targets = [_edit_target(spec.layer, arc)]
     while arc.GetArcType() != Pcp.ArcTypeRoot:
         node = arc.GetIntroducingNode()
@@ -113,6 +116,25 @@ def _composition_targets(prim):
             break
         targets.append(_edit_target(layer, arc))
     return targets
+
+
+#: Arcs to another prim of the same layer stack that the binding does not follow.
+_INTERNAL_ARCS = (Pcp.ArcTypeReference, Pcp.ArcTypePayload, Pcp.ArcTypeInherit, Pcp.ArcTypeSpecialize)
+
+
+def _outside_internal_arcs(arc, arcs):
+    """The arc of the garment's own path in the defining layer stack.
+
+    An internal reference (or inherit, or specialize) leads to a prim elsewhere in the
+    same files, often a library outside any SkelRoot: the binding goes on the garment's
+    own path in the defining layer, not on that prim, which every use shares and where
+    a binding outside a SkelRoot is invalid.
+    """
+    while (arc is not None and arc.GetArcType() in _INTERNAL_ARCS
+           and arc.GetIntroducingNode().layerStack == arc.GetTargetNode().layerStack):
+        node = arc.GetIntroducingNode()
+        arc = next((a for a in arcs if a.GetTargetNode() == node), None)
+    return arc
 
 
 def _edit_target(layer, arc):

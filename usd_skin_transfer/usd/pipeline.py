@@ -266,8 +266,8 @@ def _claim_site(sites, target, binding, run):
     if not same:
         raise labelled(AuthoringError(prim_message(binding.path, (
             f"its binding goes to <{spec}> in {os.path.basename(key[0])}, which the garment "
-            f"<{first.path}> {label} also uses with another placement or body; one layer cannot "
-            "hold both: write an overlay with -o instead"))), run.label)
+            f"<{first.path}> {label + ' ' if label else ''}also uses with another placement or body; "
+            "one layer cannot hold both: write an overlay with -o instead"))), run.label)
 
 
 def _verify(stage, run, jobs):
