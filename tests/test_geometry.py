@@ -22,13 +22,29 @@ def test_triangulate_skips_small_faces_and_holes():
     np.testing.assert_array_equal(tris, [[0, 1, 2], [0, 2, 3], [0, 3, 4]])
 
 
+@pytest.mark.parametrize("sides", [geometry.FAN_SIDES + 1, geometry.FAN_SIDES + 2, 501, 10_000])
+def test_a_polygon_of_many_sides_is_a_strip_covering_it_once_wound_like_it(sides):
+    """Beyond FAN_SIDES no point joins more than three triangles (a fan's first joins all)."""
+    angle = 2 * np.pi * np.arange(sides) / sides
+    points = np.column_stack([np.cos(angle), np.sin(angle)])
+    ring = np.random.default_rng(sides).permutation(sides) + 7  # any indices, in polygon order
+    tris = geometry.triangulate([2, sides], np.concatenate([[0, 1], ring]))
+    assert len(tris) == sides - 2 and set(tris.ravel()) == set(ring)
+    where = {v: k for k, v in enumerate(ring)}
+    a, b, c = (points[[where[v] for v in tris[:, k]]] for k in range(3))
+    signed = 0.5 * ((b - a)[:, 0] * (c - a)[:, 1] - (b - a)[:, 1] * (c - a)[:, 0])
+    assert np.all(signed > 0)  # wound like the polygon
+    assert np.isclose(signed.sum(), 0.5 * sides * np.sin(2 * np.pi / sides))  # covered once
+    assert np.bincount(tris.ravel()).max() <= 3
+
+
 def test_triangulate_empty():
     assert geometry.triangulate([], []).shape == (0, 3)
     assert geometry.triangulate([4], [0, 1, 2, 3], hole_indices=[0]).shape == (0, 3)
 
 
 @settings(max_examples=50, deadline=None)
-@given(st.lists(st.integers(0, 7), min_size=1, max_size=20))
+@given(st.lists(st.integers(0, 40), min_size=1, max_size=20))
 def test_triangulate_count_matches(counts):
     indices = np.arange(sum(counts))
     tris = geometry.triangulate(counts, indices)

@@ -81,8 +81,15 @@ def validate_points(points, path):
             f"{int(bad.sum())} of {len(pts)} points are NaN or infinite (first: point {first})")))
 
 
+#: Polygons with more sides than this are cut into a strip, not a fan: a fan's first
+#: point joins every other, and the bi-Laplacian ties all of its neighbours to one
+#: another, so a 10,000-sided cap would cost a dense 10,000² block.
+FAN_SIDES = 16
+
+
 def triangulate(face_counts, face_indices, hole_indices=()):
-    """Fan-triangulate polygons: face ``(v0, v1, ..., vk)`` → ``(v0, vi, vi+1)``.
+    """Fan-triangulate polygons: face ``(v0, v1, ..., vk)`` → ``(v0, vi, vi+1)``;
+    beyond :data:`FAN_SIDES` sides, a strip zigzagging between both ends.
 
     Faces with fewer than 3 vertices and faces listed in ``hole_indices`` are
     skipped (their points stay). Concave n-gons may fold; that is acceptable
@@ -114,10 +121,22 @@ def triangulate(face_counts, face_indices, hole_indices=()):
     if n_tris.size == 0:
         return np.zeros((0, 3), np.int64)
     first = np.repeat(starts[keep], n_tris)
-    # position of each triangle inside its fan: 1, 2, ..., c - 2
-    fan_start = np.repeat(np.cumsum(n_tris) - n_tris, n_tris)
-    k = np.arange(first.size) - fan_start + 1
-    return np.stack([indices[first], indices[first + k], indices[first + k + 1]], axis=1)
+    sides = np.repeat(counts[keep], n_tris)
+    # position of each triangle inside its polygon: 0, 1, ..., c - 3
+    i = np.arange(first.size) - np.repeat(np.cumsum(n_tris) - n_tris, n_tris)
+    corners = np.stack([i + 1, i + 2], axis=1)  # the fan's (v0, v_i+1, v_i+2)
+    zero = np.zeros_like(i)
+    strip = sides > FAN_SIDES
+    if strip.any():
+        # Vertices in the order 0, 1, c-1, 2, c-2, ...; every other triangle turned back.
+        j = np.stack([i, i + 1, i + 2], axis=1)[strip]
+        c = sides[strip, None]
+        order = np.where(j % 2 == 1, (j + 1) // 2, (c - j // 2) % c)
+        odd = (i[strip] % 2 == 1)
+        order[odd] = order[odd][:, [0, 2, 1]]
+        zero[strip], corners[strip] = order[:, 0], order[:, 1:]
+    return np.stack([indices[first + zero], indices[first + corners[:, 0]],
+                     indices[first + corners[:, 1]]], axis=1)
 
 
 def flip_winding(triangles):
