@@ -187,25 +187,35 @@ def test_a_save_through_a_symbolic_link_writes_its_target_and_keeps_the_link(tmp
     assert_verified(case.root_layer, case.garments.values(), case.skeleton)
 
 
-def test_garments_referencing_a_library_mesh_are_bound_on_their_own_paths(tmp_path):
-    """Internal references to one library Mesh outside the SkelRoot, placed twice: in place
+@pytest.mark.parametrize("arc", ["internal reference", "inherits", "specializes"])
+def test_garments_taking_a_library_mesh_are_bound_on_their_own_paths(tmp_path, arc):
+    """One library Mesh outside the SkelRoot (a def, or a class), placed twice: in place
     each use is bound on its own path in the file, and the library prim stays unbound (a
     binding outside a SkelRoot is invalid, and every use would share it)."""
     path = tmp_path / "char.usda"
     c = usdbuild.make_character(str(path), garments=())
-    UsdGeom.Scope.Define(c.stage, "/Library")
-    usdbuild.add_garment(c.stage, "/Library/Shirt", *usdbuild.garment_geometry(0))
+    library = "/Library/Shirt" if arc == "internal reference" else "/_Shirt"
+    if arc == "internal reference":
+        UsdGeom.Scope.Define(c.stage, "/Library")
+    usdbuild.add_garment(c.stage, library, *usdbuild.garment_geometry(0))
+    if arc != "internal reference":
+        c.stage.GetPrimAtPath(library).SetSpecifier(Sdf.SpecifierClass)
     UsdGeom.Xform.Define(c.stage, "/Char/Garments")
     uses = ("/Char/Garments/ShirtA", "/Char/Garments/ShirtB")
     for use, moved in zip(uses, ((0, 0, 0), (0, 0.05, 0))):
         prim = c.stage.DefinePrim(use)
-        prim.GetReferences().AddInternalReference("/Library/Shirt")
+        if arc == "internal reference":
+            prim.GetReferences().AddInternalReference(library)
+        elif arc == "inherits":
+            prim.GetInherits().AddInherit(library)
+        else:
+            prim.GetSpecializes().AddSpecialize(library)
         usdbuild.set_xform(prim, usdbuild.matrix(moved))
     c.stage.GetRootLayer().Save()
     report = transfer_stage(path)
     assert [g.status for g in report.garments] == ["bound", "bound"]
     stage = assert_verified(path, uses, c.skeleton)
-    assert not stage.GetPrimAtPath("/Library/Shirt").HasAPI(UsdSkel.BindingAPI)
+    assert not stage.GetPrimAtPath(library).HasAPI(UsdSkel.BindingAPI)
     geom_binds = [UsdSkel.BindingAPI(stage.GetPrimAtPath(u)).GetGeomBindTransformAttr().Get() for u in uses]
     assert geom_binds[0] != geom_binds[1]
 

@@ -85,7 +85,7 @@ class AuthoredBinding:
 def _composition_targets(prim):
     """Edit targets: the defining layer first, then each introducing layer up to the root.
 
-    The defining spec is the weakest ``def`` with a type name (note 4.1). Targets
+    The defining spec is the weakest ``def`` (or ``class``) with a type name (note 4.1). Targets
     are built while the composition query is alive: its nodes dangle once it is
     freed.
 
@@ -94,7 +94,9 @@ def _composition_targets(prim):
     list of Usd.EditTarget
         Empty when no composition node holds the defining spec.
     """
-    specs = [s for s in prim.GetPrimStack() if s.specifier == Sdf.SpecifierDef and s.typeName]
+    # A class a garment inherits or references defines it as a def would (note 4.1).
+    specs = [s for s in prim.GetPrimStack()
+             if s.specifier in (Sdf.SpecifierDef, Sdf.SpecifierClass) and s.typeName]
     if not specs:
         return []
     spec = specs[-1]
