@@ -219,15 +219,17 @@ def test_a_character_far_from_the_origin_binds_and_verifies(tmp_path, offset):
                       - _weights(tmp_path / "far.out.usda", garment)).max() < 0.05
 
 
-def test_a_garment_left_far_from_its_body_is_bound_and_verifies(tmp_path):
+def test_a_garment_left_far_from_its_body_is_bound_and_verifies_with_a_warning(tmp_path, caplog):
     """A prop parked 10⁵ units away under the SkelRoot: detached, every point the same row."""
     path = tmp_path / "char.usda"
     c = usdbuild.make_character(str(path), garments=())
     P, counts, indices = usdbuild.garment_geometry()
     usdbuild.add_garment(c.stage, GARMENT, P + [1e5, 0, 0], counts, indices, skeleton=SKEL)
     c.stage.GetRootLayer().Save()
-    report = transfer_stage(path, tmp_path / "out.usda")
+    with caplog.at_level("WARNING", logger="usd_skin_transfer"):
+        report = transfer_stage(path, tmp_path / "out.usda")
     assert [(g.status, g.matched) for g in report.garments] == [("bound", 0)]
+    assert f"<{GARMENT}>: lies " in caplog.text and "is it on this character" in caplog.text
     assert_verified(tmp_path / "out.usda", (GARMENT,), SKEL)
     weights = _weights(tmp_path / "out.usda", GARMENT).reshape(len(P), -1)
     assert np.all(weights == weights[0])
@@ -249,6 +251,20 @@ def test_a_garment_placed_only_by_time_samples_is_bound_where_it_stands_at_rest(
     stage = assert_verified(tmp_path / "out.usda", c.garments, SKEL)
     binding = UsdSkel.BindingAPI(stage.GetPrimAtPath(c.garments[0]))
     assert np.allclose(binding.GetGeomBindTransformAttr().Get().ExtractTranslation(), (0, 0, 0.3))
+
+
+def test_a_garment_asset_in_other_units_than_its_body_is_bound_with_a_warning(tmp_path, caplog):
+    """USD does not convert units across layers: a centimetre shirt asset in a metre character."""
+    case = usdbuild.write_layer_composition(tmp_path)
+    asset = Usd.Stage.Open(case.files["shirt"])
+    UsdGeom.SetStageMetersPerUnit(asset, 0.01)
+    asset.GetRootLayer().Save()
+    with caplog.at_level("WARNING", logger="usd_skin_transfer"):
+        transfer_stage(case.root_layer, tmp_path / "out.usda")
+    shirt = case.garments["Shirt"]
+    assert f"<{shirt}>: its layer is in 0.01 m per unit and its body's in 1" in caplog.text
+    assert [r for r in caplog.records if "m per unit" in r.getMessage()] == \
+        [r for r in caplog.records if f"<{shirt}>" in r.getMessage() and "m per unit" in r.getMessage()]
 
 
 @pytest.mark.parametrize("empty", ["no points", "points blocked"])

@@ -3,9 +3,9 @@
 Everything here writes *in memory* only; saving is the pipeline's job so it can
 stay all-or-nothing. Two placements:
 
-* in place: each garment's binding goes to the layer that *defines* the garment
-  (found with ``Usd.PrimCompositionQuery``), through a node-aware edit target
-  so referenced and payloaded assets are edited at their own paths;
+* in place: each garment's binding goes to the layer that *defines* the garment,
+  through a node-aware edit target (:mod:`.edit_targets`) so referenced and
+  payloaded assets are edited at their own paths;
 * overlay: everything goes to one new layer that sublayers the input
   (:mod:`.overlay` creates it).
 
@@ -19,9 +19,10 @@ import logging
 import os
 
 import numpy as np
-from pxr import Gf, Pcp, Sdf, Usd, UsdSkel, Vt
+from pxr import Gf, Sdf, Usd, UsdSkel, Vt
 
 from ..errors import AuthoringError, prim_message
+from .edit_targets import composition_targets, defining_edit_target
 from .schema_definition import CUSTOM_DATA_KEY
 
 log = logging.getLogger(__name__)
@@ -82,86 +83,6 @@ class AuthoredBinding:
     layers: tuple
 
 
-def _composition_targets(prim):
-    """Edit targets: the defining layer first, then each introducing layer up to the root.
-
-    The defining spec is the weakest ``def`` (or ``class``) with a type name (note 4.1). Targets
-    are built while the composition query is alive: its nodes dangle once it is
-    freed.
-
-    Returns
-    -------
-    list of Usd.EditTarget
-        Empty when no composition node holds the defining spec.
-    """
-    # A class a garment inherits or references defines it as a def would (note 4.1).
-    specs = [s for s in prim.GetPrimStack()
-             if s.specifier in (Sdf.SpecifierDef, Sdf.SpecifierClass) and s.typeName]
-    if not specs:
-        return []
-    spec = specs[-1]
-    query = Usd.PrimCompositionQuery(prim)
-    arcs = query.GetCompositionArcs()
-    arc = next((a for a in arcs if a.GetTargetNode().path == spec.path
-                and spec.layer in a.GetTargetNode().layerStack.layers), None)
-    if arc is None:
-        return []
-    arc = _outside_internal_arcs(arc, arcs)
-    if arc is None:
-        return []
-    targets = [_edit_target(spec.layer, arc)]
-    while arc.GetArcType() != Pcp.ArcTypeRoot:
-        node = arc.GetIntroducingNode()
-        layer = arc.GetIntroducingLayer()
-        arc = next((a for a in arcs if a.GetTargetNode() == node), None)
-        if arc is None:
-            break
-        targets.append(_edit_target(layer, arc))
-    return targets
-
-
-#: Arcs to another prim of the same layer stack that the binding does not follow.
-_INTERNAL_ARCS = (Pcp.ArcTypeReference, Pcp.ArcTypePayload, Pcp.ArcTypeInherit, Pcp.ArcTypeSpecialize)
-
-
-def _outside_internal_arcs(arc, arcs):
-    """The arc of the garment's own path in the defining layer stack.
-
-    An internal reference (or inherit, or specialize) leads to a prim elsewhere in the
-    same files, often a library outside any SkelRoot: the binding goes on the garment's
-    own path in the defining layer, not on that prim, which every use shares and where
-    a binding outside a SkelRoot is invalid.
-    """
-    while (arc is not None and arc.GetArcType() in _INTERNAL_ARCS
-           and arc.GetIntroducingNode().layerStack == arc.GetTargetNode().layerStack):
-        node = arc.GetIntroducingNode()
-        arc = next((a for a in arcs if a.GetTargetNode() == node), None)
-    return arc
-
-
-def _edit_target(layer, arc):
-    # Python's EditTarget refuses a non-local layer without its node.
-    if arc.GetArcType() == Pcp.ArcTypeRoot:
-        return Usd.EditTarget(layer)
-    return Usd.EditTarget(layer, arc.GetTargetNode())
-
-
-def defining_edit_target(prim):
-    """Edit target for the layer that defines ``prim``.
-
-    Parameters
-    ----------
-    prim : Usd.Prim
-
-    Returns
-    -------
-    Usd.EditTarget or None
-        None when no ``def`` spec with a type name maps to a composition node.
-    """
-    targets = _composition_targets(prim)
-    return targets[0] if targets else None
-
-
 def _inherits_skeleton(prim, skeleton):
     parent = prim.GetParent()
     if not parent or parent.IsPseudoRoot():
@@ -178,7 +99,7 @@ def _author_skeleton(stage, prim, skeleton, edit_target):
     """Author ``skel:skeleton`` where it maps; returns the layer identifier or None if inherited."""
     if not _maps(edit_target, skeleton) and _inherits_skeleton(prim, skeleton):
         return None
-    candidates = [edit_target] + _composition_targets(prim)[1:]
+    candidates = [edit_target] + composition_targets(prim)[1:]
     for target in candidates:
         if _maps(target, skeleton, str(prim.GetPath())):
             with Usd.EditContext(stage, target):

@@ -20,7 +20,7 @@ import time
 from ..core.surface_cache import SURFACES, surface_key
 from ..errors import AuthoringError, SkinTransferError, prim_message
 from ..quality.report import GarmentReport
-from . import authoring, bind_pose, meshdata, provenance, schema, variants
+from . import authoring, bind_pose, meshdata, placement_checks, provenance, schema, variants
 from .garment_logging import naming_garment
 from .report_figures import earlier_picture, picture_hook, quality_hook
 
@@ -198,8 +198,10 @@ def _garment(stage, plan, garment, skeleton, surfaces, options, selection):
                              freshness=found.freshness, points=len(found.arrays.points))
     settings, arrays, mask = found.settings, found.arrays, found.mask
     body, surface = found.source.body, _surface(found.source)
+    _warn_placement(found.prim, [stage.GetPrimAtPath(p) for p in body.paths])
     start = time.perf_counter()
     transfer = _transfer(garment.path, arrays, surface, settings, mask)
+    _warn_placement(found.prim, result=transfer)
     report = GarmentReport.from_transfer(garment.path, plan.skeleton, transfer, settings, found.sources,
                                          time.perf_counter() - start)
     report.digest, report.freshness = found.digest, found.freshness
@@ -217,6 +219,13 @@ def _garment(stage, plan, garment, skeleton, surfaces, options, selection):
     binding = authoring.GarmentBinding(garment.path, plan.skeleton, tuple(skeleton.joints), indices,
                                        weights, arrays.geom_bind, body.skinning_method, custom)
     return Job(binding, report)
+
+
+def _warn_placement(prim, bodies=(), result=None):
+    """Log why a garment that binds validly is probably not where it belongs."""
+    why = placement_checks.far_from_body(result) if result else placement_checks.units_mismatch(prim, bodies)
+    if why:
+        log.warning("%s", prim_message(str(prim.GetPath()), why))
 
 
 def _transfer(path, arrays, surface, settings, mask):

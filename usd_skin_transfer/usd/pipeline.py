@@ -33,6 +33,7 @@ from ..settings import DEFAULT_SETTINGS
 from . import authoring, resume, save_checks, saving, verification
 from .combinations import MAX_COMBINATIONS, combinations
 from .composition import check_composed
+from .edit_targets import defining_edit_target
 from .overlay import create_overlay
 from .runs import compute_runs, labelled
 from .variants import Choice, apply_selection, in_place_target, overlay_target
@@ -237,7 +238,7 @@ def _author_all(stage, run, overlay, output, sites):
         if overlay is not None:
             target = overlay_target(overlay, path, run.chains[path])
         else:
-            target = in_place_target(prim) or authoring.defining_edit_target(prim)
+            target = in_place_target(prim) or defining_edit_target(prim)
         _claim_site(sites, target, job.binding, run)
         authored.append(authoring.author_binding(stage, job.binding, target))
     problems = []
