@@ -171,7 +171,8 @@ def test_a_point_only_on_a_face_of_collinear_points_has_no_normal():
         assert np.all(N[-1] == 0.0) and np.allclose(np.linalg.norm(N[:-1], axis=1), 1.0)
 
 
-def test_weld_map_matches_brute_force_with_clusters_of_copies():
+@pytest.mark.parametrize("tolerance", [1e-9, 0.03])  # the sift thins the points, or gives up on them
+def test_weld_map_matches_brute_force_with_clusters_of_copies(tolerance):
     import scipy.sparse.csgraph as csgraph
     from scipy.spatial.distance import cdist
 
@@ -179,10 +180,10 @@ def test_weld_map_matches_brute_force_with_clusters_of_copies():
 
     rng = np.random.default_rng(0)
     P = rng.random((800, 3))
-    P = np.vstack([P, P[:100], P[:30] + 1e-12, np.zeros((200, 3))])  # copies, near copies, a cluster
+    P = np.vstack([P, P[:100], P[:30] + 1e-3 * tolerance, np.zeros((200, 3))])  # copies, near copies, a cluster
     P = P[rng.permutation(len(P))]
-    rep, welded = cleanup.weld_map(P, 1e-9)
-    _, labels = csgraph.connected_components(sp.csr_matrix(cdist(P, P) <= 1e-9), directed=False)
+    rep, welded = cleanup.weld_map(P, tolerance)
+    _, labels = csgraph.connected_components(sp.csr_matrix(cdist(P, P) <= tolerance), directed=False)
     _, expected_welded, expected_rep = np.unique(labels, return_index=True, return_inverse=True)
     assert np.array_equal(rep, expected_rep) and np.array_equal(welded, expected_welded)
 

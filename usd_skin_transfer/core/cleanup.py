@@ -71,6 +71,8 @@ def _weld_candidates(V, tolerance):
         near[order[1:][close]] = True
         near[order[:-1][close]] = True
         candidates = candidates[near]
+        if 2 * candidates.size > len(V):  # a dense garment: more sifting would cost more than the tree saves
+            break
     return candidates
 
 
