@@ -267,6 +267,24 @@ def test_a_garment_asset_in_other_units_than_its_body_is_bound_with_a_warning(tm
         [r for r in caplog.records if f"<{shirt}>" in r.getMessage() and "m per unit" in r.getMessage()]
 
 
+def test_points_with_a_rest_default_beside_a_cache_are_read_at_rest_under_a_keyed_ancestor(tmp_path):
+    """The ancestor's transform is read at its first key; the points keep their default."""
+    path = tmp_path / "char.usda"
+    stage = usdbuild.new_stage(str(path))
+    world = UsdGeom.Xform.Define(stage, "/World").AddTranslateOp()
+    world.Set((0.0, 0.0, 0.0), 1)
+    world.Set((5.0, 0.0, 0.0), 100)
+    c = usdbuild.make_character(stage, root="/World/Char", garments=("Shirt",))
+    points = UsdGeom.Mesh(stage.GetPrimAtPath(c.garments[0])).GetPointsAttr()
+    rest = np.asarray(points.Get(), np.float32)
+    for frame in (1, 2):  # a simulation cache beside the rest pose
+        points.Set(Vt.Vec3fArray.FromNumpy(rest + np.float32(0.3 * frame)), frame)
+    stage.GetRootLayer().Save()
+    report = transfer_stage(path, tmp_path / "out.usda")
+    assert report.garments[0].matched == len(rest)
+    assert_verified(tmp_path / "out.usda", c.garments, c.skeleton)
+
+
 @pytest.mark.parametrize("empty", ["no points", "points blocked"])
 def test_an_empty_garment_is_skipped_and_the_rest_bound(tmp_path, capsys, empty):
     """An emptied placeholder or LOD under the SkelRoot: nothing to bind, so it must not stop the build."""

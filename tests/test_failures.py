@@ -127,6 +127,47 @@ def test_an_asset_that_does_not_resolve_fails_the_run(tmp_path, capsys, overlay,
     assert snapshot(tmp_path) == before
 
 
+def test_one_file_edited_under_two_names_is_refused(tmp_path, capsys):
+    """A garment asset referenced as itself and through a link to it: USD opens two layers,
+    and one file cannot hold both edits."""
+    case = usdbuild.write_layer_composition(tmp_path)
+    os.symlink("shirt.usda", tmp_path / "shirt_latest.usda")
+    stage = Usd.Stage.Open(case.root_layer)
+    second = stage.DefinePrim("/Char/Garments/ShirtB")
+    second.GetReferences().AddReference("./shirt_latest.usda")
+    usdbuild.set_xform(second, usdbuild.matrix((0, 0.05, 0)))
+    stage.GetRootLayer().Save()
+    before = snapshot(tmp_path)
+    code, line = _error_line(capsys, [case.root_layer])
+    assert code == 1 and "are one file under two names" in line and line.endswith("nothing was written")
+    assert snapshot(tmp_path) == before
+
+
+def test_a_report_through_a_dangling_link_is_written_where_it_points(tmp_path, capsys):
+    path = tmp_path / "char.usda"
+    usdbuild.make_character(str(path))
+    os.symlink(tmp_path / "reports" / "today.json", tmp_path / "latest.json")
+    transfer_stage(path, tmp_path / "out.usda", report=tmp_path / "latest.json")
+    assert (tmp_path / "reports" / "today.json").is_file()
+    (tmp_path / "pictures" / "report.json").mkdir(parents=True)  # where --report-dir writes
+    before = snapshot(tmp_path)
+    code, line = _error_line(capsys, [str(path), "--force", "--report-dir", str(tmp_path / "pictures")])
+    assert code == 1 and "cannot write the report (is a directory)" in line
+    assert snapshot(tmp_path) == before
+
+
+def test_a_missing_asset_outside_every_character_is_a_warning(tmp_path, caplog):
+    """A set's prop that does not resolve leaves the character whole: it is bound."""
+    path = tmp_path / "shot.usda"
+    c = usdbuild.make_character(str(path))
+    c.stage.DefinePrim("/Set/Lamp").GetReferences().AddReference("./props/lamp_missing.usda")
+    c.stage.GetRootLayer().Save()
+    with caplog.at_level("WARNING", logger="usd_skin_transfer"):
+        report = transfer_stage(path, tmp_path / "out.usda")
+    assert [g.status for g in report.garments] == ["bound"]
+    assert "</Set/Lamp>: composition failed: " in caplog.text
+
+
 def test_an_asset_only_a_variant_composes_fails_the_run_naming_the_variant(tmp_path):
     case = variantbuild.write_outfit_stage(tmp_path)
     os.remove(case.files["scarf"])  # the formal outfit's payload

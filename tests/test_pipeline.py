@@ -220,6 +220,26 @@ def test_garments_taking_a_library_mesh_are_bound_on_their_own_paths(tmp_path, a
     assert geom_binds[0] != geom_binds[1]
 
 
+def test_a_library_in_a_sublayer_other_shots_share_is_left_alone(tmp_path):
+    """The library mesh lives in a sublayer; the garment referencing it is in the shot:
+    the binding goes where the reference is, and the library file is not written."""
+    library = usdbuild.new_stage(str(tmp_path / "lib.usda"))
+    UsdGeom.Scope.Define(library, "/Library")
+    usdbuild.add_garment(library, "/Library/Shirt", *usdbuild.garment_geometry(0))
+    library.GetRootLayer().Save()
+    path = tmp_path / "shot.usda"
+    c = usdbuild.make_character(str(path), garments=())
+    c.stage.GetRootLayer().subLayerPaths.append("./lib.usda")
+    UsdGeom.Xform.Define(c.stage, "/Char/Garments")
+    c.stage.DefinePrim("/Char/Garments/Shirt").GetReferences().AddInternalReference("/Library/Shirt")
+    c.stage.GetRootLayer().Save()
+    before = (tmp_path / "lib.usda").read_bytes()
+    report = transfer_stage(path)
+    assert [g.status for g in report.garments] == ["bound"] and report.written == [str(path)]
+    assert (tmp_path / "lib.usda").read_bytes() == before
+    assert_verified(path, ["/Char/Garments/Shirt"], c.skeleton)
+
+
 def test_overlay_rerun_is_byte_identical(tmp_path):
     src, c = character_with_distractors(tmp_path)
     out = tmp_path / "out.usda"

@@ -122,7 +122,7 @@ def test_the_digest_covers_every_input_of_the_result(char):
         "joints": digest(skeleton=dataclasses.replace(skeleton, joints=skeleton.joints[::-1])),
         "body points": digest(body=dataclasses.replace(body, points=body.points * 1.001)),
         "garment points": digest(garment=dataclasses.replace(garment, points_local=garment.points_local + 1e-4)),
-        "geomBindTransform": digest(garment=dataclasses.replace(garment, geom_bind=garment.geom_bind * 2)),
+        "placement": digest(garment=dataclasses.replace(garment, points=garment.points + [0, 1e-3, 0])),
         "topology": digest(garment=dataclasses.replace(garment, triangles=garment.triangles[::-1])),
         "settings": digest(settings=settings.replace(max_angle=31.0)),
         "inpaint mask": digest(mask=np.zeros(len(garment.points), bool)),
@@ -130,8 +130,10 @@ def test_the_digest_covers_every_input_of_the_result(char):
     }
     assert all(d != base for d in changed.values()), changed
     assert len(set(changed.values())) == len(changed)
-    # The whole character elsewhere in the namespace (a second use of its asset): the same binding.
-    moved = dataclasses.replace(garment, path="/World/B" + garment.path)
+    # The whole character elsewhere in the namespace (a second use of its asset, its
+    # transforms composed with other rounding): the same binding.
+    moved = dataclasses.replace(garment, path="/World/B" + garment.path,
+                                points=garment.points * (1 + 1e-15), geom_bind=garment.geom_bind * (1 + 1e-15))
     assert digest(garment=moved, skeleton_path="/World/B" + plan.skeleton) == base
 
 

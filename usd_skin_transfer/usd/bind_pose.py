@@ -57,11 +57,13 @@ def _only_sampled(attr):
 
 
 def placement_time(prim):
-    """When a point-based prim is read at rest: ``Default``, or ``EarliestTime`` when its
-    points, or a transform placing it (its own or an ancestor's), hold only time samples.
+    """When a prim's transforms are read at rest: ``Default``, or ``EarliestTime`` when a
+    transform placing it (its own or an ancestor's) holds only time samples.
 
-    At ``Default`` a transform with only samples has no value, so an animated garment
-    would be bound where it never is (an exported cache, or a prop keyed from frame 1).
+    At ``Default`` a transform with only samples has no value, so a garment keyed from
+    frame 1 would be bound where it never is. Its points are read at their own
+    :func:`bind_time` (:func:`bind_points`): a rest default beside a cache's samples
+    stays the rest.
 
     Parameters
     ----------
@@ -72,7 +74,7 @@ def placement_time(prim):
     -------
     Usd.TimeCode
     """
-    attrs = [UsdGeom.PointBased(prim).GetPointsAttr()]
+    attrs = []
     placing = prim
     while placing and not placing.IsPseudoRoot():
         if placing.IsA(UsdGeom.Xformable):
@@ -84,7 +86,7 @@ def placement_time(prim):
 
 
 def bind_points(prim):
-    """A point-based prim's points at its rest time.
+    """A point-based prim's points at their rest time.
 
     Parameters
     ----------
@@ -94,12 +96,13 @@ def bind_points(prim):
     Returns
     -------
     time : Usd.TimeCode
-        :func:`placement_time` of the prim.
+        :func:`bind_time` of its points.
     points : Vt.Vec3fArray or None
         None when no value is authored (or it is blocked).
     """
-    time = placement_time(prim)
-    return time, UsdGeom.PointBased(prim).GetPointsAttr().Get(time)
+    attr = UsdGeom.PointBased(prim).GetPointsAttr()
+    time = bind_time(attr)
+    return time, attr.Get(time)
 
 
 def gf_matrix(gf):

@@ -4,12 +4,17 @@ USD composes around a reference it cannot open, a sublayer it cannot find or an
 arc to a prim that is not there, and only warns: the garments (or the body) they
 held are simply not on the stage, and a build that binds the rest would ship a
 character without its shirt. Such a stage is refused, naming the prim whose arc
-failed (``</>`` for the root layer's sublayers), before anything is computed.
+failed (``</>`` for the root layer's sublayers), before anything is computed; a
+failure outside every character (a set's missing prop) is a warning.
 """
 
-from pxr import Pcp
+import logging
+
+from pxr import Pcp, UsdSkel
 
 from ..errors import InputError, prim_message
+
+log = logging.getLogger(__name__)
 
 #: Errors after which prims the stage should hold may be missing. Others (a muted
 #: layer, an attribute's type differing between layers) leave every prim in place.
@@ -21,7 +26,7 @@ LOST_CONTENT = frozenset({
 
 
 def lost_content(stage):
-    """Messages ``"<path>: ..."`` for every composition error that may have dropped prims.
+    """Composition errors that may have dropped prims, as ``(site path, message)``.
 
     Parameters
     ----------
@@ -29,10 +34,18 @@ def lost_content(stage):
 
     Returns
     -------
-    list of str
+    list of (Sdf.Path, str)
+        The message is ``"<path>: composition failed: ..."``.
     """
-    return [prim_message(str(error.rootSite.path), f"composition failed: {_text(error)}")
+    return [(error.rootSite.path, prim_message(str(error.rootSite.path), f"composition failed: {_text(error)}"))
             for error in stage.GetCompositionErrors() if error.errorType in LOST_CONTENT]
+
+
+def _near_a_character(site, roots):
+    """Whether what failed there may hold a character's prims: a root layer's sublayer, a
+    SkelRoot, a prim inside or above one, or anything when no character composed."""
+    return (site.IsAbsoluteRootPath() or not roots
+            or any(site.HasPrefix(root) or root.HasPrefix(site) for root in roots))
 
 
 def _text(error):
@@ -47,7 +60,14 @@ def check_composed(stage):
     ----------
     stage : Usd.Stage
     """
-    problems = lost_content(stage)
+    lost = lost_content(stage)
+    if not lost:
+        return
+    roots = [prim.GetPath() for prim in stage.Traverse() if prim.IsA(UsdSkel.Root)]
+    problems = [message for site, message in lost if _near_a_character(site, roots)]
+    for site, message in lost:  # a set's missing prop leaves every character whole
+        if not _near_a_character(site, roots):
+            log.warning("%s", message)
     if problems:
         more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
         raise InputError(f"{problems[0]}{more}; nothing was written")

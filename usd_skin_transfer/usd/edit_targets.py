@@ -46,10 +46,10 @@ def composition_targets(prim):
                 and spec.layer in a.GetTargetNode().layerStack.layers), None)
     if arc is None:
         return []
-    arc = _outside_internal_arcs(arc, arcs)
+    arc, layer = _outside_internal_arcs(arc, arcs, spec.layer)
     if arc is None:
         return []
-    targets = [_edit_target(spec.layer, arc)]
+    targets = [_edit_target(layer, arc)]
     while arc.GetArcType() != Pcp.ArcTypeRoot:
         node = arc.GetIntroducingNode()
         layer = arc.GetIntroducingLayer()
@@ -64,19 +64,22 @@ def composition_targets(prim):
 _INTERNAL_ARCS = (Pcp.ArcTypeReference, Pcp.ArcTypePayload, Pcp.ArcTypeInherit, Pcp.ArcTypeSpecialize)
 
 
-def _outside_internal_arcs(arc, arcs):
-    """The arc of the garment's own path in the defining layer stack.
+def _outside_internal_arcs(arc, arcs, layer):
+    """The arc of the garment's own path in the defining layer stack, and the layer to
+    write there.
 
     An internal reference (or inherit, or specialize) leads to a prim elsewhere in the
     same files, often a library outside any SkelRoot: the binding goes on the garment's
-    own path in the defining layer, not on that prim, which every use shares and where
-    a binding outside a SkelRoot is invalid.
+    own path, not on that prim, which every use shares and where a binding outside a
+    SkelRoot is invalid; and into the layer that holds the arc, not the library's
+    (a sublayer other shots share).
     """
     while (arc is not None and arc.GetArcType() in _INTERNAL_ARCS
            and arc.GetIntroducingNode().layerStack == arc.GetTargetNode().layerStack):
+        layer = arc.GetIntroducingLayer()
         node = arc.GetIntroducingNode()
         arc = next((a for a in arcs if a.GetTargetNode() == node), None)
-    return arc
+    return arc, layer
 
 
 def _edit_target(layer, arc):

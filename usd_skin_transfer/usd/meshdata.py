@@ -19,7 +19,7 @@ from pxr import Usd, UsdGeom, UsdSkel
 
 from ..core import geometry
 from ..errors import BindingError, MeshError, prim_message
-from .bind_pose import bind_points, gf_matrix
+from .bind_pose import bind_points, gf_matrix, placement_time
 from .body_weights import read_weights, stacked_weights
 
 logger = logging.getLogger(__name__)
@@ -204,8 +204,9 @@ def read_garment(stage, garment_path, skeleton):
     prim = stage.GetPrimAtPath(garment_path)
     if not prim or not prim.IsA(UsdGeom.Mesh):
         raise MeshError(prim_message(garment_path, "garment is not a Mesh prim"))
-    points, triangles, t = _read_mesh(prim)
+    points, triangles, _ = _read_mesh(prim)
     skel_prim = stage.GetPrimAtPath(skeleton.path)
+    t = placement_time(prim)
     geom_bind = gf_matrix(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(t)
                         * UsdGeom.Xformable(skel_prim).ComputeLocalToWorldTransform(t).GetInverse())
     return GarmentArrays(

@@ -296,12 +296,15 @@ def _owners(layers, layers_by_garment):
 
 
 def _write_reports(result, report, report_dir):
+    # Folders made where a link points (a dangling one included), as the checks found them.
     if report:
-        os.makedirs(os.path.dirname(os.path.abspath(report)), exist_ok=True)
+        report = save_checks.file_behind(os.fspath(report))
+        os.makedirs(os.path.dirname(report), exist_ok=True)
         result.write_json(report)
     if report_dir:
+        report_dir = save_checks.file_behind(os.fspath(report_dir))
         os.makedirs(report_dir, exist_ok=True)
-        result.write_json(os.path.join(os.fspath(report_dir), "report.json"))
+        result.write_json(os.path.join(report_dir, "report.json"))
 
 
 # --------------------------------------------------------------------------- layers

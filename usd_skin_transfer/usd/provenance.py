@@ -11,10 +11,11 @@ What the digest covers:
 * the body, as one source surface (:func:`body_digest`): its points in
   skeleton space, triangles, joint weights, influences per point and skinning
   method, plus the skeleton's joint names;
-* the garment: its local points, its ``geomBindTransform`` (garment local to
-  skeleton space, to float precision), its triangles, the artist's inpaint mask, and where its
-  skeleton is *from the garment* (``../../Skel``), so two uses of one asset (a
-  crowd, a shot holding the character twice) agree on the binding that asset holds;
+* the garment: its local points, and in skeleton space on a grid of 2⁻²⁰ of its
+  extent (so its ``geomBindTransform`` as far as a binding can tell), its triangles,
+  the artist's inpaint mask, and where its skeleton is *from the garment*
+  (``../../Skel``), so two uses of one asset (a crowd, a shot holding the character
+  twice) agree on the binding that asset holds;
 * the resolved settings (defaults, CLI flags and schema values merged);
 * the tool version, so an upgrade recomputes everything once.
 
@@ -82,6 +83,21 @@ def body_digest(skeleton, body, key=None):
     return hasher.hexdigest()
 
 
+def _placed(points):
+    """Skeleton-space points on a grid of about 2⁻²⁰ of their extent.
+
+    They hold the placement (``geomBindTransform``) at a precision no binding can
+    tell apart: two uses of one asset compose its transforms with different rounding,
+    and must not take each other's binding for stale, while a garment moved by a
+    millimetre (even 10⁵ units from the origin) is. The step is a power of two (the
+    extent's own rounding does not move it) times √2, so float32 points, which sit
+    on dyadic values, never fall exactly halfway between two steps.
+    """
+    extent = float(np.ptp(points, axis=0).max(initial=0.0)) if len(points) else 0.0
+    step = 2.0 ** np.floor(np.log2(extent * 2.0**-20)) * np.sqrt(2.0) if extent > 0 else 1.0
+    return np.round(np.asarray(points, np.float64) / step)
+
+
 def garment_digest(body, garment, settings, inpaint_mask=None, *, skeleton):
     """Hash of everything one garment's binding depends on.
 
@@ -90,7 +106,7 @@ def garment_digest(body, garment, settings, inpaint_mask=None, *, skeleton):
     body : str
         :func:`body_digest` of its source.
     garment : GarmentArrays
-        ``points_local`` (n,3), ``geom_bind`` (4,4), ``triangles`` (m,3).
+        ``points_local`` (n,3), ``points`` (n,3) in skeleton space, ``triangles`` (m,3).
     settings : TransferSettings
         The resolved settings.
     inpaint_mask : (n,) bool array, optional
@@ -106,9 +122,7 @@ def garment_digest(body, garment, settings, inpaint_mask=None, *, skeleton):
     _add_text(hasher, __version__)
     _add_text(hasher, body)
     _add_array(hasher, garment.points_local, np.float64)
-    # At the points' own precision: two uses of one asset compose its transforms with
-    # different rounding, and must not take each other's binding for stale.
-    _add_array(hasher, garment.geom_bind, np.float32)
+    _add_array(hasher, _placed(garment.points), np.int64)
     _add_array(hasher, garment.triangles, np.int64)
     _add_text(hasher, Sdf.Path(skeleton).MakeRelativePath(Sdf.Path(garment.path)))
     _add_text(hasher, json.dumps(dataclasses.asdict(settings), sort_keys=True))

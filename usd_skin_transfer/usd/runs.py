@@ -18,7 +18,7 @@ from pxr import Sdf, UsdGeom
 from ..errors import AuthoringError, DiscoveryError, SkinTransferError, prim_message
 from ..quality.report import selection_label
 from . import discovery, variants
-from .bind_pose import placement_time
+from .bind_pose import bind_time, placement_time
 from .composition import check_composed
 from .jobs import compute_jobs
 
@@ -113,10 +113,10 @@ def fingerprint(stage, garment, plan):
     """
     prim = stage.GetPrimAtPath(garment.path)
     mesh = UsdGeom.Mesh(prim)
-    time = placement_time(prim)
-    cache = UsdGeom.XformCache(time)
+    cache = UsdGeom.XformCache(placement_time(prim))
     placement = (cache.GetLocalToWorldTransform(prim)
                  * cache.GetLocalToWorldTransform(stage.GetPrimAtPath(plan.skeleton)).GetInverse())
+    time = bind_time(mesh.GetPointsAttr())
     digest = hashlib.sha1()
     for value in (mesh.GetPointsAttr().Get(time), mesh.GetFaceVertexCountsAttr().Get(time),
                   mesh.GetFaceVertexIndicesAttr().Get(time)):

@@ -86,14 +86,14 @@ def check_report_path(path, *, directory=False):
         The JSON file (``--report``), or with ``directory`` the folder (``--report-dir``).
     directory : bool
     """
-    folder = os.path.abspath(path if directory else os.path.dirname(os.path.abspath(path)))
-    existing = folder
-    while not os.path.exists(existing):
+    report = file_behind(os.path.join(path, "report.json") if directory else path)
+    existing = os.path.dirname(report)
+    while not os.path.isdir(existing) and not os.path.lexists(existing):
         existing = os.path.dirname(existing)
     problem = _dir_problem(existing) if os.path.isdir(existing) else "not a directory"
-    if problem is None and not directory and os.path.isdir(path):
+    if problem is None and os.path.isdir(report):
         problem = "is a directory"
-    if problem is None and not directory and os.path.exists(path) and not os.access(path, os.W_OK):
+    if problem is None and os.path.exists(report) and not os.access(report, os.W_OK):
         problem = "read-only file"
     if problem:
         raise SaveError(f"{path}: cannot write the report ({problem})")

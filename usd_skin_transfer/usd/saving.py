@@ -209,7 +209,21 @@ def save_layers(layers, owners):
         if problem:
             raise SaveError(prim_message(owners[layer.identifier], f"cannot save layer "
                                          f"{layer.identifier}: {problem}; nothing was written"))
+    _one_layer_per_file(layers, owners)
     return replace_layers(layers)
+
+
+def _one_layer_per_file(layers, owners):
+    """Refuse two edited layers behind one file (a file and a link to it): the second
+    replace would undo the first's edits."""
+    seen = {}
+    for layer in layers:
+        first = seen.setdefault(file_behind(layer.realPath), layer)
+        if first is not layer:
+            raise SaveError(prim_message(owners[layer.identifier], (
+                f"{layer.identifier} and {first.identifier} are one file under two names, and "
+                f"<{owners[first.identifier]}> edits the other; one save would undo the other: "
+                "reference it by one name, or write an overlay with -o; nothing was written")))
 
 
 def save_overlay(overlay, output):

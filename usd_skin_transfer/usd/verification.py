@@ -16,7 +16,7 @@ from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt
 from ..core.geometry import transform_points
 from ..errors import prim_message
 from ..settings import TOLERANCES
-from .bind_pose import bind_points
+from .bind_pose import bind_points, placement_time
 
 log = logging.getLogger(__name__)
 
@@ -111,7 +111,7 @@ def _bind_pose_finding(prim, query, skel_query):
     skinned = Vt.Vec3fArray(points)
     if not query.ComputeSkinnedPoints(identity, skinned, time):
         return "UsdSkel could not skin it (ComputeSkinnedPoints failed)"
-    xf_cache = UsdGeom.XformCache(time)
+    xf_cache = UsdGeom.XformCache(placement_time(prim))
     skel_to_world = xf_cache.GetLocalToWorldTransform(skel_query.GetSkeleton().GetPrim())
     got = transform_points(skinned, skel_to_world)
     want = transform_points(points, xf_cache.GetLocalToWorldTransform(prim))
