@@ -46,3 +46,13 @@ def test_outputs_and_reports_mirror_the_common_folder(tmp_path):
     assert [s.relative for s in again] == ["a/char.usda", "b/c/char.usda"]
     single = find_stages([str(tmp_path / "in" / "a" / "char.usda")], output_dir=str(out))
     assert single[0].output == str(out / "char.usda")
+
+
+def test_a_link_and_its_target_are_one_stage_and_a_package_gets_a_crate_overlay(tmp_path):
+    usdbuild.make_character(str(tmp_path / "hero_v003.usda"))
+    os.symlink("hero_v003.usda", tmp_path / "hero_latest.usda")
+    found = find_stages([str(tmp_path / "hero_latest.usda"), str(tmp_path)])
+    assert [s.path for s in found] == [str(tmp_path / "hero_latest.usda")]
+    (tmp_path / "char.usdz").write_bytes(b"")  # named: a package is a stage
+    package = find_stages([str(tmp_path / "char.usdz")], output_dir=str(tmp_path / "bound"))
+    assert package[0].output == str(tmp_path / "bound" / "char.usdc")

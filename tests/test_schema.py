@@ -22,7 +22,8 @@ SCHEMAS = REPO / "schemas"
 if importlib.util.find_spec("usd_skin_transfer") is None:  # plain `pytest` from a checkout
     sys.path.insert(0, str(REPO))
 
-from usd_skin_transfer.errors import InputError, SchemaError, SettingsError  # noqa: E402
+import usdbuild  # noqa: E402
+from usd_skin_transfer.errors import InputError, SaveError, SchemaError, SettingsError  # noqa: E402
 from usd_skin_transfer.settings import DEFAULT_SETTINGS  # noqa: E402
 from usd_skin_transfer.usd import schema, schema_authoring, schema_definition  # noqa: E402
 
@@ -434,6 +435,28 @@ def test_apply_api_converts_strings_to_property_types():
         settings, sources = schema.resolve_settings(prim)
         assert (settings.max_distance_ratio, settings.max_influences) == (0.1, 4)
         assert sources["max_angle"] == "prim"
+
+
+def test_apply_api_refuses_a_skinned_body_and_values_its_attributes_cannot_hold():
+    stage = _stage()
+    stage.GetPrimAtPath(BODY).CreateAttribute("primvars:skel:jointIndices", Sdf.ValueTypeNames.IntArray).Set([0])
+    with pytest.raises(SchemaError, match=f"^<{BODY}>: has joint influences we did not write"):
+        schema_authoring.apply_api(stage, [BODY], {})
+    for name, text in (("maxDistanceRatio", "1e39"), ("maxDistanceRatio", "1e-50"),
+                       ("maxInfluences", "99999999999")):
+        with pytest.raises(SchemaError, match=f"^<{SHIRT}>: .*{name}"):
+            schema_authoring.apply_api(stage, [SHIRT], {name: text})
+    assert not stage.GetPrimAtPath(SHIRT).GetAuthoredAttributes()[1:]
+
+
+def test_apply_api_to_a_read_only_file_writes_nothing(tmp_path):
+    path = tmp_path / "char.usda"
+    usdbuild.make_character(str(path))
+    path.chmod(0o444)
+    before = path.read_bytes()
+    with pytest.raises(SaveError, match="read-only file"):
+        schema_authoring.apply_api_to_file(path, ["/Char/Garments/Shirt"], {"maxAngle": "20"})
+    assert path.read_bytes() == before
 
 
 def test_apply_api_refuses_instance_proxies():

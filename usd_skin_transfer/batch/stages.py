@@ -107,6 +107,13 @@ def _expand(given, skip):
     return [(os.path.join(given, os.path.relpath(p, absolute)), p) for p in stages]
 
 
+def _overlay_name(relative):
+    """The overlay's path under ``--output-dir``: the stage's own, but a package's
+    (``.usdz``, which cannot be written) as a crate layer beside it."""
+    stem, ext = os.path.splitext(relative)
+    return stem + ".usdc" if ext.lower() == ".usdz" else relative
+
+
 def _folder_for(relative):
     """A stage's own folder name under the report directory: ``a/char.usda`` -> ``a/char_usda``."""
     head, name = os.path.split(relative)
@@ -132,8 +139,10 @@ def find_stages(paths, output_dir=None, report_dir=None):
     pairs, seen = [], set()
     for given in paths:
         for shown, absolute in _expand(os.fspath(given), skip):
-            if absolute not in seen:
-                seen.add(absolute)
+            # A link and its target (hero_latest -> hero_v003) are one stage: run twice,
+            # they would write the same files at once.
+            if os.path.realpath(absolute) not in seen:
+                seen.add(os.path.realpath(absolute))
                 pairs.append((shown, absolute))
     if not pairs:
         return []
@@ -143,7 +152,7 @@ def find_stages(paths, output_dir=None, report_dir=None):
         relative = os.path.relpath(absolute, common)
         stages.append(StageSpec(
             shown, absolute,
-            output=os.path.join(os.path.abspath(output_dir), relative) if output_dir else None,
+            output=os.path.join(os.path.abspath(output_dir), _overlay_name(relative)) if output_dir else None,
             report_dir=(os.path.join(os.path.abspath(report_dir), _folder_for(relative))
                         if report_dir else None),
             relative=relative.replace(os.sep, "/")))

@@ -12,6 +12,8 @@ from pxr import Sdf, Usd
 
 from ..errors import SaveError, SchemaError, prim_message
 from . import saving
+from .provenance import recorded
+from .save_checks import layer_problem
 from .schema_definition import (
     API_NAME,
     NAMESPACE,
@@ -49,7 +51,8 @@ def _parse_scalar(prop, text):
         value = int(word) if prop.kind == "int" else float(word)
     except ValueError:
         raise ValueError(f"must be a{'n' if prop.kind == 'int' else ''} {prop.kind}") from None
-    return normalise(prop, value, "double")
+    # As it will be stored: 1e39 is a float attribute's infinity, and out of range.
+    return normalise(prop, value, str(prop.type_name))
 
 
 def _parse_targets(stage, text):
@@ -90,6 +93,12 @@ def _prim(stage, path):
     if prim.IsInstanceProxy():
         raise SchemaError(prim_message(path, "is inside an instance and cannot be edited; "
                                              "author on the instanced asset instead"))
+    influences = prim.GetAttribute("primvars:skel:jointIndices")
+    if influences and influences.HasAuthoredValue() and recorded(prim) is None:
+        # The schema marks a garment: on a body, the character would have none left.
+        raise SchemaError(prim_message(path, "has joint influences we did not write (a body, or a "
+                                             "mesh bound by another tool); the SkinTransferAPI "
+                                             "steers garments and the prims above them"))
     return prim
 
 
@@ -184,6 +193,7 @@ def apply_api_to_file(stage_path, prim_paths, values=None):
     layer = stage.GetRootLayer()
     if not layer.dirty:
         return []
-    if not layer.realPath or layer.realPath.lower().endswith(".usdz"):
-        raise SaveError(f"{layer.identifier}: cannot be saved in place (use an overlay layer)")
+    problem = layer_problem(layer)
+    if problem:
+        raise SaveError(f"{layer.identifier}: cannot be saved in place ({problem}); nothing was written")
     return saving.replace_layers([layer])

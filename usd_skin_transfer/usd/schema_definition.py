@@ -148,11 +148,14 @@ def normalise(prop, value, type_name):
         raise ValueError(f"must be a {prop.kind}")
     if prop.kind == "int" and not isinstance(value, int):
         raise ValueError("must be an int")
+    if prop.kind == "int" and not -2**31 <= value < 2**31:
+        raise ValueError("must fit in a 32-bit int")
     if prop.kind == "float":
         if not isinstance(value, (int, float)):
             raise ValueError("must be a float")
         if type_name in ("float", "half"):  # 0.05f reads 0.0500000007; keep what was typed
-            value = float(str(np.float32(value)))
+            with np.errstate(over="ignore"):  # beyond float's range it is inf, refused below
+                value = float(str(np.float32(value)))
         value = float(value)
     ok, why = _RANGES.get(prop.name, (lambda v: True, ""))
     if not ok(value):
