@@ -268,3 +268,16 @@ def test_the_pull_brings_its_targets_joints_into_the_solve():
     strength = np.where(far, 1e3, 0.0)
     X = inpainting.inpaint(Q, known, ~fixed, prior=(strength, targets)).toarray()
     assert X[far[~fixed], 2].min() > 0.5
+
+
+def test_a_piece_parked_far_away_does_not_weld_the_fine_detail():
+    """A bead a millimetre across and a triangle 10⁴ units off: 2⁻²⁰ of that diagonal is
+    wider than the bead's edges, so the median edge caps the tolerance."""
+    from usd_skin_transfer.core import cleanup
+
+    bead, faces = grid_tube(16, 8, 1e-3, 1e-3)
+    V = np.vstack([bead, [[1e4, 0, 0], [1e4, 1, 0], [1e4, 0, 1]]])
+    F = np.vstack([faces, [[len(bead), len(bead) + 1, len(bead) + 2]]])
+    tolerance = cleanup.weld_tolerance(V, F, cleanup.bounding_diagonal(V))
+    assert tolerance < 1e-5
+    assert len(cleanup.weld_map(V, tolerance)[1]) == len(V)

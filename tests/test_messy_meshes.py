@@ -33,7 +33,7 @@ from messy_meshes import (
     zero_area_faces,
 )
 from usd_skin_transfer import TransferSettings, transfer_weights
-from usd_skin_transfer.core import BodySurface, inpainting, laplacian, transfer
+from usd_skin_transfer.core import BodySurface, cleanup, inpainting, laplacian
 from usd_skin_transfer.errors import InputError
 
 BODY_V, BODY_F = grid_tube(24, 24, 0.15, 1.0)
@@ -77,7 +77,7 @@ def test_a_region_a_float_cannot_factor_is_factored_with_a_weak_spring(caplog, m
     # Welded at float32's resolution, the needles of this fan are one point each and the
     # region factors; welded only where points coincide to 10⁻⁹, it is the system the
     # spring is there for.
-    monkeypatch.setattr(transfer, "TOLERANCES", dataclasses.replace(transfer.TOLERANCES, merge=1e-9))
+    monkeypatch.setattr(cleanup, "TOLERANCES", dataclasses.replace(cleanup.TOLERANCES, merge=1e-9))
     V, F = messy_garment(106311754, [needle_fan, slivers, nonmanifold_edges, welded_patch_inside_out])
     with caplog.at_level("WARNING", logger="usd_skin_transfer.core.inpainting"):
         shifted = transfer_weights(None, None, None, V, F, body=BODY)

@@ -27,6 +27,9 @@ class Tolerances:
     #: ulps of a garment near its origin, so copies of one point that an exporter
     #: rounded apart are still one point (unwelded, each copy would take its own weights).
     merge: float = 2.0**-20
+    #: ... and never farther apart than this share of the median edge, so a garment made
+    #: large by a piece parked far away does not weld its fine detail together.
+    merge_edges: float = 1e-3
     #: Triangles with area below this (× diagonal²) count as degenerate.
     degenerate_area: float = 1e-14
     #: Floor on Voronoi mass (× mean vertex area) so M⁻¹ stays finite.

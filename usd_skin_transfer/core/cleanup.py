@@ -11,6 +11,7 @@ import scipy.sparse as sp
 from scipy.sparse import csgraph
 from scipy.spatial import cKDTree
 
+from ..settings import TOLERANCES
 from .native import jit, topology_loops
 
 
@@ -181,6 +182,30 @@ def _dense_ranks(labels, selected):
     present[labels[selected]] = True
     rank = np.cumsum(present) - 1
     return np.where(selected, rank[labels], -1).astype(np.int64), int(np.count_nonzero(present))
+
+
+def weld_tolerance(V, F, scale):
+    """How close two points must be to be one: ``TOLERANCES.merge`` × ``scale``, at most
+    ``TOLERANCES.merge_edges`` × the median non-zero edge of ``F``.
+
+    Parameters
+    ----------
+    V : (n,3) float array
+    F : (m,3) int array
+    scale : float
+        The garment's size (its bounding diagonal).
+
+    Returns
+    -------
+    float
+    """
+    tolerance = TOLERANCES.merge * scale
+    if len(F):
+        edges = np.linalg.norm(V[F] - V[np.roll(F, 1, axis=1)], axis=2).ravel()
+        edges = edges[edges > 0]
+        if edges.size:
+            tolerance = min(tolerance, TOLERANCES.merge_edges * float(np.median(edges)))
+    return tolerance
 
 
 def bounding_diagonal(V):
