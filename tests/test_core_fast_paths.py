@@ -278,6 +278,6 @@ def test_a_piece_parked_far_away_does_not_weld_the_fine_detail():
     bead, faces = grid_tube(16, 8, 1e-3, 1e-3)
     V = np.vstack([bead, [[1e4, 0, 0], [1e4, 1, 0], [1e4, 0, 1]]])
     F = np.vstack([faces, [[len(bead), len(bead) + 1, len(bead) + 2]]])
-    tolerance = cleanup.weld_tolerance(V, F, cleanup.bounding_diagonal(V))
-    assert tolerance < 1e-5
-    assert len(cleanup.weld_map(V, tolerance)[1]) == len(V)
+    V = np.vstack([V, V[:5]])  # and a few copies, which are welded
+    assert cleanup.weld_map(V, 2.0**-20 * cleanup.bounding_diagonal(V))[1].size < len(bead)
+    assert cleanup.weld(V, F, cleanup.bounding_diagonal(V))[1].size == len(V) - 5

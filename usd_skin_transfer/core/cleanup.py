@@ -184,9 +184,12 @@ def _dense_ranks(labels, selected):
     return np.where(selected, rank[labels], -1).astype(np.int64), int(np.count_nonzero(present))
 
 
-def weld_tolerance(V, F, scale):
-    """How close two points must be to be one: ``TOLERANCES.merge`` × ``scale``, at most
-    ``TOLERANCES.merge_edges`` × the median non-zero edge of ``F``.
+def weld(V, F, scale):
+    """:func:`weld_map` at ``TOLERANCES.merge`` × ``scale``, at most ``TOLERANCES.merge_edges``
+    × the median non-zero edge of ``F``.
+
+    The cap keeps a garment made large by a piece parked far away from welding its
+    fine detail together; the median is only taken when the first weld joined points.
 
     Parameters
     ----------
@@ -197,15 +200,22 @@ def weld_tolerance(V, F, scale):
 
     Returns
     -------
-    float
+    rep, welded
+        As :func:`weld_map`.
     """
     tolerance = TOLERANCES.merge * scale
-    if len(F):
-        edges = np.linalg.norm(V[F] - V[np.roll(F, 1, axis=1)], axis=2).ravel()
-        edges = edges[edges > 0]
-        if edges.size:
-            tolerance = min(tolerance, TOLERANCES.merge_edges * float(np.median(edges)))
-    return tolerance
+    rep, welded = weld_map(V, tolerance)
+    if welded.size == len(V) or not len(F):
+        return rep, welded
+    squared = np.concatenate([_squared_lengths(V, F[:, a], F[:, b]) for a, b in ((0, 1), (1, 2), (2, 0))])
+    squared = squared[squared > 0]
+    cap = TOLERANCES.merge_edges * float(np.sqrt(np.median(squared))) if squared.size else tolerance
+    return weld_map(V, cap) if cap < tolerance else (rep, welded)
+
+
+def _squared_lengths(V, a, b):
+    d = V[b] - V[a]
+    return np.einsum("ij,ij->i", d, d)
 
 
 def bounding_diagonal(V):

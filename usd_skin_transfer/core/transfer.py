@@ -79,7 +79,7 @@ def transfer_weights(V_body, F_body, W_body, V_garment, F_garment, settings=None
     started = time.perf_counter()
     diag = cleanup.bounding_diagonal(V)
     scale = diag if diag > 0 else cleanup.bounding_diagonal(body.V)
-    rep, welded = cleanup.weld_map(V, cleanup.weld_tolerance(V, F, scale))
+    rep, welded = cleanup.weld(V, F, scale)
     # D from the welded points: duplicated points would tilt the principal axes.
     welded_diag = cleanup.bounding_diagonal(V[welded]) if welded.size < len(V) else diag
     D = settings.max_distance_ratio * (welded_diag if welded_diag > 0 else scale)
