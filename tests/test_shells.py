@@ -140,6 +140,16 @@ def _brute_front_points(V, N, labels, count, D):
     return front
 
 
+def _assert_front_points_agree_with_brute_force(V, F):
+    """front_points finds some back, and the same ones as :func:`_brute_front_points`."""
+    N = vertex_normals(V, F)
+    labels, count = cleanup.vertex_components(F, len(V))
+    D = _D(V)
+    got = shells.front_points(V, N, labels, count, D)
+    assert (got >= 0).any()
+    assert np.array_equal(got, _brute_front_points(V, N, labels, count, D))
+
+
 @pytest.mark.parametrize("seed", range(4))
 def test_front_points_agree_with_a_brute_force_search(seed):
     rng = np.random.default_rng(seed)
@@ -155,12 +165,7 @@ def test_front_points_agree_with_a_brute_force_search(seed):
     offsets = np.cumsum([0] + [len(v) for v, _ in parts])
     V = np.vstack([v for v, _ in parts])
     F = np.vstack([f + o for (_, f), o in zip(parts, offsets)])
-    N = vertex_normals(V, F)
-    labels, count = cleanup.vertex_components(F, len(V))
-    D = _D(V)
-    got = shells.front_points(V, N, labels, count, D)
-    assert (got >= 0).any()
-    assert np.array_equal(got, _brute_front_points(V, N, labels, count, D))
+    _assert_front_points_agree_with_brute_force(V, F)
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -181,12 +186,7 @@ def test_front_points_of_hair_cards_agree_with_a_brute_force_search(seed):
             F.append(np.array(corners).reshape(2, 3) + sum(len(v) for v in V))
             V.append(P)
     V, F = np.vstack(V), np.vstack(F)
-    N = vertex_normals(V, F)
-    labels, count = cleanup.vertex_components(F, len(V))
-    D = _D(V)
-    got = shells.front_points(V, N, labels, count, D)
-    assert (got >= 0).any()
-    assert np.array_equal(got, _brute_front_points(V, N, labels, count, D))
+    _assert_front_points_agree_with_brute_force(V, F)
 
 
 def test_a_stage_report_counts_the_back_shell_and_its_binding_verifies(tmp_path):

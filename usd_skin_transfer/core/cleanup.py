@@ -12,6 +12,7 @@ from scipy.sparse import csgraph
 from scipy.spatial import cKDTree
 
 from ..settings import TOLERANCES
+from .laplacian import edge_squares
 from .native import jit, topology_loops
 
 
@@ -207,15 +208,10 @@ def weld(V, F, scale):
     rep, welded = weld_map(V, tolerance)
     if welded.size == len(V) or not len(F):
         return rep, welded
-    squared = np.concatenate([_squared_lengths(V, F[:, a], F[:, b]) for a, b in ((0, 1), (1, 2), (2, 0))])
+    squared = edge_squares(V, F).ravel()
     squared = squared[squared > 0]
     cap = TOLERANCES.merge_edges * float(np.sqrt(np.median(squared))) if squared.size else tolerance
     return weld_map(V, cap) if cap < tolerance else (rep, welded)
-
-
-def _squared_lengths(V, a, b):
-    d = V[b] - V[a]
-    return np.einsum("ij,ij->i", d, d)
 
 
 def bounding_diagonal(V):

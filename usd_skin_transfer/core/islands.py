@@ -171,7 +171,7 @@ def _anchor_orphans(state, policy, pieces, orphan):
         name = choose_fallback(policy, part_gap, body_gap, state.D)
         state.reports[c] = (name, part_gap if name == POLICY_NEAREST_PART else body_gap)
         if name == POLICY_DETACHED:
-            state.anchor(piece, _closest_copy(piece, state.m, piece.size), name, c, body_gap)
+            state.fix(piece, _closest_copy(piece, state.m, piece.size))
         elif name == POLICY_NEAREST_PART:
             near = d <= part_gap + state.D
             from_part[0].append(piece[near])

@@ -43,16 +43,30 @@ def _triangle_terms(V, F):
 
     ``sq[i]`` is the edge opposite corner ``i``.
     """
-    F = np.ascontiguousarray(F, dtype=np.int64)
-    compiled = jit.worth_it(len(F))
-    if compiled:
-        sq = jit.compiled(geometry_loops.edge_squares)(np.ascontiguousarray(V, dtype=np.float64), F)
-    else:
-        sq = _edge_squares(V, F)
+    sq = edge_squares(V, F)
     epsilon = mollification(sq)
-    if compiled:
+    if jit.worth_it(len(F)):
         return jit.compiled(geometry_loops.intrinsic_terms)(sq, epsilon)
     return _intrinsic_terms(sq, epsilon)
+
+
+def edge_squares(V, F):
+    """Squared length of the edge opposite each corner.
+
+    Parameters
+    ----------
+    V : (n,3) float array
+    F : (m,3) int array
+
+    Returns
+    -------
+    (3,m) float64 array
+        ``sq[i]`` is the edge opposite corner ``i``.
+    """
+    F = np.ascontiguousarray(F, dtype=np.int64)
+    if jit.worth_it(len(F)):
+        return jit.compiled(geometry_loops.edge_squares)(np.ascontiguousarray(V, dtype=np.float64), F)
+    return _edge_squares(V, F)
 
 
 def _edge_squares(V, F):

@@ -104,7 +104,8 @@ def _classify_bindings(stage, root):
                 kind.setdefault(skel, []).append(path)
 
 
-def _has_authored_influences(prim):
+def has_authored_influences(prim):
+    """Whether ``prim`` has joint indices authored (usable by UsdSkel or not)."""
     attr = prim.GetAttribute("primvars:skel:jointIndices")
     return bool(attr) and attr.HasAuthoredValue()
 
@@ -123,7 +124,7 @@ def _collect_garments(stage, root):
         path = str(prim.GetPath())
         if path in taken:
             continue
-        if _has_authored_influences(prim) and not is_marked_garment(prim):
+        if has_authored_influences(prim) and not is_marked_garment(prim):
             logger.warning("%s", prim_message(path, (
                 "has joint influences UsdSkel cannot use; neither a body nor a garment")))
             root.broken.append(path)

@@ -64,9 +64,11 @@ def check_composed(stage):
     if not lost:
         return
     roots = [prim.GetPath() for prim in stage.Traverse() if prim.IsA(UsdSkel.Root)]
-    problems = [message for site, message in lost if _near_a_character(site, roots)]
-    for site, message in lost:  # a set's missing prop leaves every character whole
-        if not _near_a_character(site, roots):
+    problems = []
+    for site, message in lost:
+        if _near_a_character(site, roots):
+            problems.append(message)
+        else:  # a set's missing prop leaves every character whole
             log.warning("%s", message)
     if problems:
         more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""

@@ -198,10 +198,10 @@ def _garment(stage, plan, garment, skeleton, surfaces, options, selection):
                              freshness=found.freshness, points=len(found.arrays.points))
     settings, arrays, mask = found.settings, found.arrays, found.mask
     body, surface = found.source.body, _surface(found.source)
-    _warn_placement(found.prim, [stage.GetPrimAtPath(p) for p in body.paths])
+    _warn(garment.path, placement_checks.units_mismatch(found.prim, [stage.GetPrimAtPath(p) for p in body.paths]))
     start = time.perf_counter()
     transfer = _transfer(garment.path, arrays, surface, settings, mask)
-    _warn_placement(found.prim, result=transfer)
+    _warn(garment.path, placement_checks.far_from_body(transfer))
     report = GarmentReport.from_transfer(garment.path, plan.skeleton, transfer, settings, found.sources,
                                          time.perf_counter() - start)
     report.digest, report.freshness = found.digest, found.freshness
@@ -221,11 +221,10 @@ def _garment(stage, plan, garment, skeleton, surfaces, options, selection):
     return Job(binding, report)
 
 
-def _warn_placement(prim, bodies=(), result=None):
-    """Log why a garment that binds validly is probably not where it belongs."""
-    why = placement_checks.far_from_body(result) if result else placement_checks.units_mismatch(prim, bodies)
+def _warn(path, why):
+    """Log why a garment that binds validly is probably not where it belongs (None: it is)."""
     if why:
-        log.warning("%s", prim_message(str(prim.GetPath()), why))
+        log.warning("%s", prim_message(path, why))
 
 
 def _transfer(path, arrays, surface, settings, mask):

@@ -45,11 +45,16 @@ def file_behind(path):
     return os.path.realpath(path)
 
 
+def _read_only(path):
+    # The bits, not os.access: root passes os.access whatever the mode.
+    return os.path.exists(path) and not os.stat(path).st_mode & 0o222
+
+
 def _file_problem(path):
     """Why an existing file ``path`` must not be replaced, or None."""
     path = file_behind(path)
     problem = _dir_problem(os.path.dirname(path))
-    if problem is None and os.path.exists(path) and not os.stat(path).st_mode & 0o222:
+    if problem is None and _read_only(path):
         problem = "read-only file"
     return problem
 
@@ -93,7 +98,7 @@ def check_report_path(path, *, directory=False):
     problem = _dir_problem(existing) if os.path.isdir(existing) else "not a directory"
     if problem is None and os.path.isdir(report):
         problem = "is a directory"
-    if problem is None and os.path.exists(report) and not os.access(report, os.W_OK):
+    if problem is None and _read_only(report):
         problem = "read-only file"
     if problem:
         raise SaveError(f"{path}: cannot write the report ({problem})")

@@ -12,6 +12,7 @@ from pxr import Sdf, Usd
 
 from ..errors import SaveError, SchemaError, prim_message
 from . import saving
+from .classification import has_authored_influences
 from .provenance import recorded
 from .save_checks import layer_problem
 from .schema_definition import (
@@ -93,8 +94,7 @@ def _prim(stage, path):
     if prim.IsInstanceProxy():
         raise SchemaError(prim_message(path, "is inside an instance and cannot be edited; "
                                              "author on the instanced asset instead"))
-    influences = prim.GetAttribute("primvars:skel:jointIndices")
-    if influences and influences.HasAuthoredValue() and recorded(prim) is None:
+    if has_authored_influences(prim) and recorded(prim) is None:
         # The schema marks a garment: on a body, the character would have none left.
         raise SchemaError(prim_message(path, "has joint influences we did not write (a body, or a "
                                              "mesh bound by another tool); the SkinTransferAPI "
